@@ -1,0 +1,1 @@
+"""Controller networks, genotype, SAGA, fitness, experiment runner (the evolution issue)."""

@@ -1,0 +1,121 @@
+"""Named defaults of the robot, the arena and the physics, in arena units.
+
+Everything the paper fixes is marked *paper*; everything it leaves open is a named value here,
+chosen as the README explains. Lengths are arena units (robot radius 2, arena radius 20); the
+MJCF is in metres, ``scale`` metres per unit (default 1 unit = 1 cm). Angles are radians; time is
+seconds unless a name says "steps".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+# *paper*: the robot and the arena.
+ROBOT_RADIUS = 2.0
+ROBOT_HEIGHT = 4.0
+ARENA_RADIUS = 20.0
+WALL_HEIGHT = 15.0
+#: Wall heights the batch accepts; the paper's experiments use 5 to 40.
+WALL_HEIGHT_RANGE = (1.0, 40.0)
+#: Largest distance of the robot's centre from the arena's centre (the paper's max |r|).
+MAX_CENTRE_DISTANCE = ARENA_RADIUS - ROBOT_RADIUS
+
+# Open: photoreceptors (see model/eyes.py for the optical geometry).
+EYE_HEIGHT = 3.0
+#: Mounting angle from the forward midline; the left eye sits at +angle, the right at -angle.
+MOUNT_RANGE = (0.0, math.pi)
+#: Full acceptance angle of one photoreceptor's square field of view.
+ACCEPT_RANGE = (math.pi / 36.0, math.pi / 2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldConfig:
+    """The physical world's parameters. Arena units, radians, seconds."""
+
+    scale: float = 0.01
+    """Metres per arena unit."""
+    # Open: the drive. Top speed 0.9 units per control timestep: 16 units in 18 timesteps.
+    top_speed: float = 9.0
+    """Forward speed at full motor command, units per second."""
+    control_dt: float = 0.1
+    """Seconds per control timestep."""
+    substeps: int = 10
+    """Physics substeps per control timestep (physics dt = control_dt / substeps)."""
+    wheel_radius: float = 0.8
+    wheel_base: float = 3.0
+    """Distance between the two drive wheels' contact points."""
+    wheel_friction: float = 1.0
+    body_mass: float = 0.2
+    """Chassis mass in kilograms."""
+    # Open: the tactile sensors.
+    bumper_half_arc: float = math.pi / 3.0
+    """Each bumper bar covers +-this angle about the front (or back) of the body."""
+    whisker_length: float = 1.5
+    """Whisker length beyond the body surface."""
+    whisker_stiffness: float = 2e-4
+    """Whisker hinge spring, newton metres per radian."""
+    # Open: noise. Uniform, zero mean; amplitudes relative to full scale.
+    motor_noise: float = 0.05
+    """Added to each wheel command (range [-1, 1]) every control timestep."""
+    motion_noise: float = 0.05
+    """Random planar push on the chassis, as a fraction of the acceleration to top speed in one
+    control timestep, per axis, drawn every control timestep."""
+    wall_segments: int = 36
+    """Number of flat panels that make the circular wall; their inner faces are tangent to the
+    circle of radius 20, so the corners stand 20 / cos(pi / 36) = 20.08 from the centre. Ray
+    casting costs grow with the number of geoms: 36 panels keep sensing within 25% of physics."""
+    wall_height_max: float = WALL_HEIGHT_RANGE[1]
+
+    def __post_init__(self) -> None:
+        positive = (
+            "scale",
+            "top_speed",
+            "control_dt",
+            "wheel_radius",
+            "wheel_base",
+            "wheel_friction",
+            "body_mass",
+            "bumper_half_arc",
+            "whisker_length",
+            "whisker_stiffness",
+            "wall_height_max",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
+                raise ValueError(
+                    f"WorldConfig.{name} must be a positive number, got {value!r}"
+                )
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(
+                f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}"
+            )
+        for name in ("motor_noise", "motion_noise"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0 <= value <= 1):
+                raise ValueError(f"WorldConfig.{name} must be in [0, 1], got {value!r}")
+        if not (isinstance(self.wall_segments, int) and self.wall_segments >= 16):
+            raise ValueError(
+                f"WorldConfig.wall_segments must be an integer >= 16, got {self.wall_segments!r}"
+            )
+        if self.wheel_base >= 2 * ROBOT_RADIUS:
+            raise ValueError(
+                f"WorldConfig.wheel_base must be below the body diameter {2 * ROBOT_RADIUS}, "
+                f"got {self.wheel_base!r}"
+            )
+        if not 0 < self.bumper_half_arc < math.pi / 2:
+            raise ValueError(
+                f"WorldConfig.bumper_half_arc must be in (0, pi/2), got {self.bumper_half_arc!r}"
+            )
+
+    @property
+    def physics_dt(self) -> float:
+        return self.control_dt / self.substeps
+
+    @property
+    def wheel_speed_max(self) -> float:
+        """Wheel angular speed at full command, radians per second."""
+        return self.top_speed / self.wheel_radius

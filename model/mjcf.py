@@ -1,0 +1,241 @@
+"""The MJCF of one robot in its arena, generated from a :class:`WorldConfig`.
+
+The robot: a vertical cylinder on two drive wheels (hinges under velocity actuators) with a
+frictionless castor fore and aft, a front and a back bumper read by ``touch`` sensors over an arc
+of the body, and four sprung whiskers. The arena: a white floor, a black wall of flat panels whose
+inner faces are tangent to the circle of radius 20, and a white ceiling on the wall's top. Wall and
+ceiling hang from one mocap body, so each simulation of a batch sets its own wall height by moving
+that body down (the wall is built ``wall_height_max`` tall and sinks through the floor).
+
+Geom groups: 0 the floor and wall, 3 the ceiling (what the eyes see); 1 the chassis, 2 the
+wheels, castors and whiskers (the robot, which the eyes never see and the top-down view shows).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+from model.config import (
+    ARENA_RADIUS,
+    EYE_HEIGHT,
+    ROBOT_HEIGHT,
+    ROBOT_RADIUS,
+    WALL_HEIGHT,
+    WorldConfig,
+)
+
+#: Touch sensors in the paper's order: front bumper, back bumper, front-right whisker,
+#: back-right whisker, back-left whisker, front-left whisker.
+TACTILE_NAMES = ("FB", "BB", "FRW", "BRW", "BLW", "FLW")
+#: Whisker mounting angles from the forward midline (left is +).
+WHISKER_ANGLES = {
+    "FRW": -math.pi / 4,
+    "BRW": -3 * math.pi / 4,
+    "BLW": 3 * math.pi / 4,
+    "FLW": math.pi / 4,
+}
+GROUP_ARENA = 0
+GROUP_CHASSIS = 1
+GROUP_PARTS = 2
+GROUP_CEILING = 3
+#: Geom groups the photoreceptors see.
+EYE_GROUPS = (GROUP_ARENA, GROUP_CEILING)
+
+# Contact filtering: wheels and castors touch only the floor, chassis and whiskers only the wall.
+_FLOOR_BIT = 1
+_WALL_BIT = 2
+CHASSIS_CLEARANCE = 0.4
+_WALL_THICKNESS = 1.0
+_CASTOR_RADIUS = 0.4
+_WHEEL_HALF_WIDTH = 0.15
+_WHISKER_RADIUS = 0.08
+_WHISKER_HEIGHT = 2.0
+_WHEEL_MASS = 0.01
+_WHISKER_MASS = 0.001
+#: Velocity servo gain of each wheel, newton metres per (radian per second), and its torque
+#: limit: a full reverse-to-forward command must not tip the robot over.
+WHEEL_KV = 0.01
+WHEEL_TORQUE_MAX = 0.01
+#: Reflected inertia of each geared wheel motor, kg m^2: the servo's time constant is
+#: WHEEL_ARMATURE / WHEEL_KV = 10 ms, and kv * dt / armature = 1 keeps the explicit (Euler)
+#: servo stable at the 10 ms physics step. (An implicit integrator with a clamped servo force
+#: lets the wheels over-speed; an unclamped one flips the robot on hard reversals.)
+WHEEL_ARMATURE = 1e-4
+#: Sliding friction between the body or whiskers and the wall: low, so the robot slides along it.
+WALL_FRICTION = 0.2
+
+
+def _fmt(*values: float) -> str:
+    return " ".join(f"{v:.9g}" for v in values)
+
+
+def wall_offset(wall_height: float, config: WorldConfig) -> float:
+    """z of the arena mocap body, metres, that puts the wall's top at ``wall_height`` units."""
+    return (wall_height - config.wall_height_max) * config.scale
+
+
+def build_mjcf(config: WorldConfig | None = None) -> str:
+    """The MJCF text of one robot in its arena (metres; wall at its default height 15)."""
+    c = config or WorldConfig()
+    s = c.scale
+    root = ET.Element("mujoco", model="sagabot")
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    ET.SubElement(
+        root,
+        "option",
+        timestep=f"{c.physics_dt:.9g}",
+        integrator="Euler",
+        cone="pyramidal",
+    )
+    visual = ET.SubElement(root, "visual")
+    ET.SubElement(
+        visual,
+        "headlight",
+        ambient=".45 .45 .45",
+        diffuse=".55 .55 .55",
+        specular="0 0 0",
+    )
+    ET.SubElement(visual, "quality", shadowsize="0")
+    ET.SubElement(visual, "global", offwidth="640", offheight="640")
+    ET.SubElement(visual, "map", znear="0.001")
+
+    asset = ET.SubElement(root, "asset")
+    # Arena surfaces are pure black or pure white whatever the light: white ones glow fully.
+    for name, rgba, emission in (("white", "1 1 1 1", "1"), ("black", "0 0 0 1", "0")):
+        ET.SubElement(
+            asset, "material", name=name, rgba=rgba, emission=emission, specular="0",
+            shininess="0", reflectance="0",
+        )  # fmt: skip
+    ET.SubElement(asset, "material", name="body", rgba=".85 .25 .15 1", specular="0")
+    ET.SubElement(asset, "material", name="part", rgba=".2 .3 .8 1", specular="0")
+
+    world = ET.SubElement(root, "worldbody")
+    floor_half = (ARENA_RADIUS + _WALL_THICKNESS + 1) * s
+    ET.SubElement(
+        world, "geom", name="floor", type="plane", size=_fmt(floor_half, floor_half, 0.01 * s),
+        material="white", group=str(GROUP_ARENA), contype="0", conaffinity=str(_FLOOR_BIT),
+    )  # fmt: skip
+    view = 2 * (ARENA_RADIUS + _WALL_THICKNESS + 0.5) * s
+    ET.SubElement(
+        world, "camera", name="top", pos=_fmt(0, 0, 3 * c.wall_height_max * s),
+        projection="orthographic", fovy=f"{view:.9g}",
+    )  # fmt: skip
+
+    arena = ET.SubElement(
+        world,
+        "body",
+        name="arena",
+        mocap="true",
+        pos=_fmt(0, 0, wall_offset(WALL_HEIGHT, c)),
+    )
+    n = c.wall_segments
+    hmax = c.wall_height_max
+    half_len = (ARENA_RADIUS + _WALL_THICKNESS) * math.tan(math.pi / n)
+    for k in range(n):
+        phi = 2 * math.pi * k / n
+        rc = ARENA_RADIUS + _WALL_THICKNESS / 2
+        ET.SubElement(
+            arena, "geom", name=f"wall{k}", type="box",
+            size=_fmt(_WALL_THICKNESS / 2 * s, half_len * s, hmax / 2 * s),
+            pos=_fmt(rc * math.cos(phi) * s, rc * math.sin(phi) * s, hmax / 2 * s),
+            euler=_fmt(0, 0, phi), material="black", group=str(GROUP_ARENA),
+            contype="0", conaffinity=str(_WALL_BIT), friction=f"{WALL_FRICTION}",
+        )  # fmt: skip
+    ET.SubElement(
+        arena, "geom", name="ceiling", type="cylinder",
+        size=_fmt((ARENA_RADIUS + _WALL_THICKNESS) * s, 0.25 * s),
+        pos=_fmt(0, 0, (hmax + 0.25) * s), material="white", group=str(GROUP_CEILING),
+        contype="0", conaffinity="0",
+    )  # fmt: skip
+
+    robot = ET.SubElement(world, "body", name="robot", pos="0 0 0")
+    ET.SubElement(robot, "freejoint", name="root")
+    zc = CHASSIS_CLEARANCE + ROBOT_HEIGHT / 2
+    ET.SubElement(robot, "inertial", pos=_fmt(0, 0, zc * s), mass=f"{c.body_mass:.9g}",
+                  diaginertia=_fmt(*_cylinder_inertia(c.body_mass, ROBOT_RADIUS * s,
+                                                      ROBOT_HEIGHT * s)))  # fmt: skip
+    ET.SubElement(
+        robot, "geom", name="chassis", type="cylinder",
+        size=_fmt(ROBOT_RADIUS * s, ROBOT_HEIGHT / 2 * s), pos=_fmt(0, 0, zc * s),
+        material="body", group=str(GROUP_CHASSIS), contype=str(_WALL_BIT), conaffinity="0",
+        mass="0", condim="3", friction=f"{WALL_FRICTION}",
+    )  # fmt: skip
+    # A nose so the heading shows in the top-down view; it never collides.
+    ET.SubElement(
+        robot, "geom", name="nose", type="box", size=_fmt(0.6 * s, 0.25 * s, 0.05 * s),
+        pos=_fmt((ROBOT_RADIUS - 0.7) * s, 0, (CHASSIS_CLEARANCE + ROBOT_HEIGHT + 0.05) * s),
+        rgba="1 .9 .2 1", group=str(GROUP_PARTS), contype="0", conaffinity="0", mass="0",
+    )  # fmt: skip
+    for name, x in (("castor_front", 1.4), ("castor_back", -1.4)):
+        ET.SubElement(
+            robot, "geom", name=name, type="sphere", size=f"{_CASTOR_RADIUS * s:.9g}",
+            pos=_fmt(x * s, 0, _CASTOR_RADIUS * s), material="part", group=str(GROUP_PARTS),
+            contype=str(_FLOOR_BIT), conaffinity="0", condim="1", priority="1", mass="0",
+        )  # fmt: skip
+    for name, a0 in (("FB", 0.0), ("BB", math.pi)):
+        reach = ROBOT_RADIUS * (1 - math.cos(c.bumper_half_arc)) + 0.5
+        xc = (ROBOT_RADIUS + 0.5 - reach / 2) * math.cos(a0)
+        ET.SubElement(
+            robot, "site", name=f"{name.lower()}_touch", type="box",
+            size=_fmt(reach / 2 * s, (ROBOT_RADIUS + 0.5) * s, ROBOT_HEIGHT / 2 * s),
+            pos=_fmt(xc * s, 0, zc * s), group="4",
+        )  # fmt: skip
+    # Eye cameras for the camera-rendered mode; their poses are set per robot at render time.
+    for name in ("eye_left", "eye_right"):
+        ET.SubElement(
+            robot, "camera", name=name, pos=_fmt(ROBOT_RADIUS * s, 0, EYE_HEIGHT * s)
+        )
+
+    for side, y in (("left", c.wheel_base / 2), ("right", -c.wheel_base / 2)):
+        wheel = ET.SubElement(robot, "body", name=f"wheel_{side}",
+                              pos=_fmt(0, y * s, c.wheel_radius * s))  # fmt: skip
+        ET.SubElement(wheel, "joint", name=f"wheel_{side}", type="hinge", axis="0 1 0",
+                      armature=f"{WHEEL_ARMATURE:.9g}", damping="0")  # fmt: skip
+        ET.SubElement(
+            wheel, "geom", name=f"wheel_{side}", type="cylinder",
+            size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s), zaxis="0 1 0",
+            material="part", group=str(GROUP_PARTS), contype=str(_FLOOR_BIT), conaffinity="0",
+            condim="3", friction=f"{c.wheel_friction:.9g} 0.005 0.0001", mass=f"{_WHEEL_MASS}",
+        )  # fmt: skip
+
+    for name, phi in WHISKER_ANGLES.items():
+        whisker = ET.SubElement(
+            robot, "body", name=name.lower(),
+            pos=_fmt(ROBOT_RADIUS * math.cos(phi) * s, ROBOT_RADIUS * math.sin(phi) * s,
+                     _WHISKER_HEIGHT * s),
+            euler=_fmt(0, 0, phi),
+        )  # fmt: skip
+        ET.SubElement(
+            whisker, "joint", name=name.lower(), type="hinge", axis="0 0 1",
+            stiffness=f"{c.whisker_stiffness:.9g}", damping=f"{c.whisker_stiffness / 20:.9g}",
+            range="-1.2 1.2", armature="1e-7",
+        )  # fmt: skip
+        tip = _fmt(0, 0, 0, c.whisker_length * s, 0, 0)
+        ET.SubElement(
+            whisker, "geom", name=name.lower(), type="capsule", fromto=tip,
+            size=f"{_WHISKER_RADIUS * s:.9g}", material="part", group=str(GROUP_PARTS),
+            contype=str(_WALL_BIT), conaffinity="0", condim="1", priority="1", mass=f"{_WHISKER_MASS}",
+        )  # fmt: skip
+        ET.SubElement(whisker, "site", name=f"{name.lower()}_touch", type="capsule", fromto=tip,
+                      size=f"{3 * _WHISKER_RADIUS * s:.9g}", group="4")  # fmt: skip
+
+    actuators = ET.SubElement(root, "actuator")
+    for side in ("left", "right"):
+        ET.SubElement(
+            actuators, "velocity", name=side, joint=f"wheel_{side}", kv=f"{WHEEL_KV:.9g}",
+            forcerange=_fmt(-WHEEL_TORQUE_MAX, WHEEL_TORQUE_MAX),
+            ctrlrange=_fmt(-c.wheel_speed_max, c.wheel_speed_max),
+        )  # fmt: skip
+    sensors = ET.SubElement(root, "sensor")
+    for name in TACTILE_NAMES:
+        ET.SubElement(sensors, "touch", name=name, site=f"{name.lower()}_touch")
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _cylinder_inertia(
+    mass: float, radius: float, height: float
+) -> tuple[float, float, float]:
+    side = mass * (3 * radius**2 + height**2) / 12
+    return side, side, mass * radius**2 / 2

@@ -1,0 +1,188 @@
+"""N robots, each alone in its own arena with its own wall height, stepped as one MuJoCo batch.
+
+This is the fast path under the HAL: methods take and give (N, ...) arrays in arena units and
+radians and check nothing (the HAL checks). A control timestep is ``config.substeps`` physics
+substeps run by one ``Batch.step`` call on the batch's C thread pool; the photoreceptors are one
+``Batch.ray`` call for all N x 32 rays. Results are bit-identical for any thread count, and robot
+k of a batch behaves exactly as the same robot (same pose, wall height, eyes and noise key) alone.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch
+
+from model import eyes, noise
+from model.config import ROBOT_RADIUS, WALL_HEIGHT, WorldConfig
+from model.mjcf import EYE_GROUPS, TACTILE_NAMES, build_mjcf, wall_offset
+
+_NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
+
+
+def quat_to_yaw(quat: np.ndarray) -> np.ndarray:
+    """(N,) heading about z of (N, 4) unit quaternions (w, x, y, z)."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices of (N, 4) unit quaternions (w, x, y, z)."""
+    w, x, y, z = (quat[..., i] for i in range(4))
+    return np.stack(
+        [
+            np.stack(
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1
+            ),
+            np.stack(
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1
+            ),
+            np.stack(
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1
+            ),
+        ],
+        -2,
+    )
+
+
+class World:
+    """A batch of N robots in N arenas.
+
+    Args:
+      n: number of robots.
+      config: the physical parameters; defaults to :class:`WorldConfig`.
+      nthread: threads of the batch's pool (0: all CPUs). Results do not depend on it.
+    """
+
+    def __init__(
+        self, n: int, *, config: WorldConfig | None = None, nthread: int = 0
+    ) -> None:
+        self.config = config or WorldConfig()
+        self.n = n
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
+        m = self.model
+        self.batch = Batch(m, n, nthread=nthread)
+        self._qpos = self.batch.bind("qpos")
+        self._qvel = self.batch.bind("qvel")
+        self._ctrl = self.batch.bind("ctrl")
+        self._xfrc = self.batch.bind("xfrc_applied")
+        self._mocap = self.batch.bind("mocap_pos")
+        self._sensordata = self.batch.bind("sensordata")
+        self._robot = m.body("robot").id
+        root = m.joint("root")
+        self._root_q = int(root.qposadr[0])
+        self._root_v = int(root.dofadr[0])
+        self._tactile_adr = np.array(
+            [int(m.sensor(name).adr[0]) for name in TACTILE_NAMES]
+        )
+        # Which geoms are white, from the model's own materials: rays and pixels agree by design.
+        rgba = np.where(
+            m.geom_matid[:, None] >= 0, m.mat_rgba[m.geom_matid], m.geom_rgba
+        )
+        self._white = np.append(
+            rgba[:, :3].mean(axis=1) > 0.5, False
+        )  # index -1: a miss
+        self._geomgroup = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
+        self._geomgroup[list(EYE_GROUPS)] = 1
+        self._initial_qpos = m.qpos0.copy()
+        c = self.config
+        mass = float(m.body_subtreemass[self._robot])
+        yaw_inertia = float(m.body_inertia[self._robot][2])
+        accel = c.top_speed * c.scale / c.control_dt
+        spin = 2 * c.top_speed / c.wheel_base / c.control_dt
+        self._push_scale = c.motion_noise * np.array(
+            [mass * accel, mass * accel, yaw_inertia * spin]
+        )
+        self.wall_heights = np.full(n, WALL_HEIGHT)
+        self.set_eyes(np.full(n, np.pi / 4), np.full(n, np.pi / 4))
+        self.keys = noise.robot_keys(0, n)
+        self.steps = 0
+
+    def reset(
+        self, poses: np.ndarray, wall_heights: np.ndarray, keys: np.ndarray
+    ) -> None:
+        """Put robot i at rest at poses[i] = (x, y, heading) in an arena of wall_heights[i]."""
+        s = self.config.scale
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        q = np.broadcast_to(self._initial_qpos, self._qpos.shape).copy()
+        q[:, self._root_q] = poses[:, 0] * s
+        q[:, self._root_q + 1] = poses[:, 1] * s
+        q[:, self._root_q + 2] = 0.0
+        half = poses[:, 2] / 2
+        q[:, self._root_q + 3 : self._root_q + 7] = np.stack(
+            [np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)],
+            axis=-1,
+        )
+        self._qpos[:] = q
+        self._qvel[:] = 0.0
+        self._ctrl[:] = 0.0
+        self._xfrc[:] = 0.0
+        self._mocap[:, 0, :2] = 0.0
+        self._mocap[:, 0, 2] = wall_offset(
+            np.asarray(wall_heights, dtype=np.float64), self.config
+        )
+        self.wall_heights = np.asarray(wall_heights, dtype=np.float64).copy()
+        self.keys = np.asarray(keys, dtype=np.uint64).copy()
+        self.steps = 0
+        self.batch.forward()
+
+    def set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
+        """Set each robot's mounting and acceptance angle, (N,) radians each."""
+        self.mount = np.asarray(mount, dtype=np.float64).copy()
+        self.accept = np.asarray(accept, dtype=np.float64).copy()
+        origins, directions = eyes.eye_rays_body(self.mount, self.accept)
+        self._eye_origins = origins * self.config.scale
+        self._eye_dirs = directions.reshape(self.n, 2 * eyes.SAMPLES, 3)
+
+    def step(self, motors: np.ndarray) -> None:
+        """Advance one control timestep with (N, 2) wheel commands in [-1, 1] (left, right)."""
+        c = self.config
+        u = noise.uniform(self.keys, self.steps, _NOISE_CHANNELS)
+        command = np.clip(motors + c.motor_noise * u[:, :2], -1.0, 1.0)
+        self._ctrl[:] = command * c.wheel_speed_max
+        push = u[:, 2:] * self._push_scale
+        self._xfrc[:, self._robot, 0] = push[:, 0]
+        self._xfrc[:, self._robot, 1] = push[:, 1]
+        self._xfrc[:, self._robot, 5] = push[:, 2]
+        self.batch.step(nstep=c.substeps)
+        self.steps += 1
+
+    def poses(self) -> np.ndarray:
+        """(N, 3) x, y (arena units, centre at the origin) and heading (radians, in (-pi, pi])."""
+        q = self._qpos[:, self._root_q : self._root_q + 7]
+        return np.column_stack([q[:, :2] / self.config.scale, quat_to_yaw(q[:, 3:7])])
+
+    def velocities(self) -> np.ndarray:
+        """(N, 3) planar velocity (units per second, world frame) and yaw rate (radians/s)."""
+        v = self._qvel[:, self._root_v : self._root_v + 6]
+        return np.column_stack([v[:, :2] / self.config.scale, v[:, 5]])
+
+    def tactile(self) -> np.ndarray:
+        """(N, 6) uint8: 1 where a touch sensor feels contact (FB, BB, FRW, BRW, BLW, FLW)."""
+        return (self._sensordata[:, self._tactile_adr] > 0).astype(np.uint8)
+
+    def eye_rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame sample rays, metres: origins (N, 2, 3) and directions (N, 2, 16, 3)."""
+        q = self._qpos[:, self._root_q : self._root_q + 7]
+        rot_t = quat_to_mat(q[:, 3:7]).transpose(0, 2, 1)
+        origins = self._eye_origins @ rot_t + q[:, None, :3]
+        directions = (self._eye_dirs @ rot_t).reshape(self.n, 2, eyes.SAMPLES, 3)
+        return origins, directions
+
+    def photo(self) -> np.ndarray:
+        """(N, 2) left and right photoreceptor values, each one of the 17 levels k/16."""
+        origins, directions = self.eye_rays()
+        n = self.n
+        pnt = np.repeat(origins, eyes.SAMPLES, axis=1)
+        _, geomid = self.batch.ray(
+            pnt, directions.reshape(n, 2 * eyes.SAMPLES, 3), geomgroup=self._geomgroup
+        )
+        white = self._white[geomid].reshape(n, 2, eyes.SAMPLES)
+        return white.sum(axis=-1) / eyes.SAMPLES
+
+    def centre_distance(self) -> np.ndarray:
+        """(N,) distance of each robot's centre from its arena's centre, arena units."""
+        return np.hypot(*self.poses()[:, :2].T)
+
+
+__all__ = ["ROBOT_RADIUS", "World", "quat_to_mat", "quat_to_yaw"]

@@ -1,0 +1,1 @@
+"""The command line (`sagabot ...`): thin, it only parses and calls."""
