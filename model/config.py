@@ -83,16 +83,10 @@ class WorldConfig:
         )
         for name in positive:
             value = getattr(self, name)
-            if not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
-            ):
-                raise ValueError(
-                    f"WorldConfig.{name} must be a positive number, got {value!r}"
-                )
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"WorldConfig.{name} must be a positive number, got {value!r}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(
-                f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}"
-            )
+            raise ValueError(f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0 <= value <= 1):

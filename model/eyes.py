@@ -45,9 +45,7 @@ def sample_angles(accept: np.ndarray) -> np.ndarray:
     return accept[:, None, None] * SAMPLE_OFFSETS[None, :, :]
 
 
-def eye_rays_body(
-    mount: np.ndarray, accept: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def eye_rays_body(mount: np.ndarray, accept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sample rays of both photoreceptors in the body frame, arena units.
 
     Args:
@@ -70,7 +68,5 @@ def eye_rays_body(
     offsets = sample_angles(accept)
     az = axes[:, :, None] + offsets[:, None, :, 0]
     el = np.broadcast_to(offsets[:, None, :, 1], az.shape)
-    directions = np.stack(
-        [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1
-    )
+    directions = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
     return origins, directions

@@ -54,14 +54,16 @@ _WHISKER_HEIGHT = 2.0
 _WHEEL_MASS = 0.01
 _WHISKER_MASS = 0.001
 #: Velocity servo gain of each wheel, newton metres per (radian per second), and its torque
-#: limit: a full reverse-to-forward command must not tip the robot over.
-WHEEL_KV = 0.01
-WHEEL_TORQUE_MAX = 0.01
+#: limit. The limit keeps the drive force (0.37 N a wheel) below what friction holds (about
+#: 0.55 N), so a robot pushing against the wall grips instead of slip-stick chattering, and a
+#: full reverse-to-forward command cannot tip it over.
+WHEEL_KV = 0.003
+WHEEL_TORQUE_MAX = 0.003
 #: Reflected inertia of each geared wheel motor, kg m^2: the servo's time constant is
 #: WHEEL_ARMATURE / WHEEL_KV = 10 ms, and kv * dt / armature = 1 keeps the explicit (Euler)
 #: servo stable at the 10 ms physics step. (An implicit integrator with a clamped servo force
 #: lets the wheels over-speed; an unclamped one flips the robot on hard reversals.)
-WHEEL_ARMATURE = 1e-4
+WHEEL_ARMATURE = 3e-5
 #: Sliding friction between the body or whiskers and the wall: low, so the robot slides along it.
 WALL_FRICTION = 0.2
 
@@ -183,9 +185,7 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         )  # fmt: skip
     # Eye cameras for the camera-rendered mode; their poses are set per robot at render time.
     for name in ("eye_left", "eye_right"):
-        ET.SubElement(
-            robot, "camera", name=name, pos=_fmt(ROBOT_RADIUS * s, 0, EYE_HEIGHT * s)
-        )
+        ET.SubElement(robot, "camera", name=name, pos=_fmt(ROBOT_RADIUS * s, 0, EYE_HEIGHT * s))
 
     for side, y in (("left", c.wheel_base / 2), ("right", -c.wheel_base / 2)):
         wheel = ET.SubElement(robot, "body", name=f"wheel_{side}",
@@ -215,7 +215,8 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         ET.SubElement(
             whisker, "geom", name=name.lower(), type="capsule", fromto=tip,
             size=f"{_WHISKER_RADIUS * s:.9g}", material="part", group=str(GROUP_PARTS),
-            contype=str(_WALL_BIT), conaffinity="0", condim="1", priority="1", mass=f"{_WHISKER_MASS}",
+            contype=str(_WALL_BIT), conaffinity="0", condim="1", priority="1",
+            mass=f"{_WHISKER_MASS}",
         )  # fmt: skip
         ET.SubElement(whisker, "site", name=f"{name.lower()}_touch", type="capsule", fromto=tip,
                       size=f"{3 * _WHISKER_RADIUS * s:.9g}", group="4")  # fmt: skip
@@ -234,8 +235,6 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _cylinder_inertia(
-    mass: float, radius: float, height: float
-) -> tuple[float, float, float]:
+def _cylinder_inertia(mass: float, radius: float, height: float) -> tuple[float, float, float]:
     side = mass * (3 * radius**2 + height**2) / 12
     return side, side, mass * radius**2 / 2

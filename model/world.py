@@ -31,15 +31,9 @@ def quat_to_mat(quat: np.ndarray) -> np.ndarray:
     w, x, y, z = (quat[..., i] for i in range(4))
     return np.stack(
         [
-            np.stack(
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1
-            ),
-            np.stack(
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1
-            ),
-            np.stack(
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1
-            ),
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
         ],
         -2,
     )
@@ -54,9 +48,7 @@ class World:
       nthread: threads of the batch's pool (0: all CPUs). Results do not depend on it.
     """
 
-    def __init__(
-        self, n: int, *, config: WorldConfig | None = None, nthread: int = 0
-    ) -> None:
+    def __init__(self, n: int, *, config: WorldConfig | None = None, nthread: int = 0) -> None:
         self.config = config or WorldConfig()
         self.n = n
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
@@ -72,16 +64,10 @@ class World:
         root = m.joint("root")
         self._root_q = int(root.qposadr[0])
         self._root_v = int(root.dofadr[0])
-        self._tactile_adr = np.array(
-            [int(m.sensor(name).adr[0]) for name in TACTILE_NAMES]
-        )
+        self._tactile_adr = np.array([int(m.sensor(name).adr[0]) for name in TACTILE_NAMES])
         # Which geoms are white, from the model's own materials: rays and pixels agree by design.
-        rgba = np.where(
-            m.geom_matid[:, None] >= 0, m.mat_rgba[m.geom_matid], m.geom_rgba
-        )
-        self._white = np.append(
-            rgba[:, :3].mean(axis=1) > 0.5, False
-        )  # index -1: a miss
+        rgba = np.where(m.geom_matid[:, None] >= 0, m.mat_rgba[m.geom_matid], m.geom_rgba)
+        self._white = np.append(rgba[:, :3].mean(axis=1) > 0.5, False)  # index -1: a miss
         self._geomgroup = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
         self._geomgroup[list(EYE_GROUPS)] = 1
         self._initial_qpos = m.qpos0.copy()
@@ -98,9 +84,7 @@ class World:
         self.keys = noise.robot_keys(0, n)
         self.steps = 0
 
-    def reset(
-        self, poses: np.ndarray, wall_heights: np.ndarray, keys: np.ndarray
-    ) -> None:
+    def reset(self, poses: np.ndarray, wall_heights: np.ndarray, keys: np.ndarray) -> None:
         """Put robot i at rest at poses[i] = (x, y, heading) in an arena of wall_heights[i]."""
         s = self.config.scale
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -115,12 +99,9 @@ class World:
         )
         self._qpos[:] = q
         self._qvel[:] = 0.0
-        self._ctrl[:] = 0.0
-        self._xfrc[:] = 0.0
+        self.stop()
         self._mocap[:, 0, :2] = 0.0
-        self._mocap[:, 0, 2] = wall_offset(
-            np.asarray(wall_heights, dtype=np.float64), self.config
-        )
+        self._mocap[:, 0, 2] = wall_offset(np.asarray(wall_heights, dtype=np.float64), self.config)
         self.wall_heights = np.asarray(wall_heights, dtype=np.float64).copy()
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
         self.steps = 0
@@ -146,6 +127,11 @@ class World:
         self._xfrc[:, self._robot, 5] = push[:, 2]
         self.batch.step(nstep=c.substeps)
         self.steps += 1
+
+    def stop(self) -> None:
+        """Zero every wheel command and push at once."""
+        self._ctrl[:] = 0.0
+        self._xfrc[:] = 0.0
 
     def poses(self) -> np.ndarray:
         """(N, 3) x, y (arena units, centre at the origin) and heading (radians, in (-pi, pi])."""

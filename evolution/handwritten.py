@@ -1,0 +1,39 @@
+"""A hand-written Braitenberg-style controller: it turns away from darkness and drives on when
+the view ahead is bright, which takes it off the wall and toward the middle of the arena.
+
+Near the wall the wall fills the view ahead (dark); the far side of the arena, across the centre,
+shows more floor and ceiling (bright). So: turn toward the brighter eye (crossed excitation),
+drive forward in proportion to how bright it is ahead, and back off a touched bumper.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hal.api import Sensors
+
+#: Eye settings the controller was written for: eyes 30 degrees either side of the midline,
+#: 72 degrees acceptance angle (wide enough to see floor and ceiling across the arena).
+MOUNT = math.pi / 6
+ACCEPT = 2 * math.pi / 5
+#: Photoreceptor level below which the view counts as dark (wall ahead).
+DARK = 0.3
+TURN_GAIN = 4.0
+SPEED_GAIN = 2.0
+
+
+def braitenberg(sensors: Sensors) -> np.ndarray:
+    """(N, 2) wheel commands from (N, ...) sensors."""
+    left, right = sensors.photo[:, 0], sensors.photo[:, 1]
+    brightness = (left + right) / 2
+    forward = np.clip(SPEED_GAIN * (brightness - DARK), -0.2, 1.0)
+    turn = np.clip(TURN_GAIN * (left - right), -1.0, 1.0)
+    # Both eyes dark: spin on the spot until the view ahead clears.
+    turn = np.where(np.maximum(left, right) < DARK, 1.0, turn)
+    bumped_front = sensors.tactile[:, 0] > 0
+    bumped_back = sensors.tactile[:, 1] > 0
+    forward = np.where(bumped_front, -0.5, np.where(bumped_back, 0.5, forward))
+    motors = np.column_stack([forward - turn / 2, forward + turn / 2])
+    return np.clip(motors, -1.0, 1.0)

@@ -1,0 +1,118 @@
+"""One trial of a controller through the HAL, recorded step by step, and its CSV trace."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from evolution.fitness import step_scores
+from hal.api import TACTILE_ORDER, Backend, Sensors
+from model.atomic import write_text
+
+Controller = Callable[[Sensors], np.ndarray]
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialTrace:
+    """What happened in one trial of N robots over T control timesteps.
+
+    Attributes:
+      poses: (T + 1, N, 3) x, y, heading before the first step and after each.
+      tactile: (T, N, 6) and photo: (T, N, 2): the sensors read at each step.
+      motors: (T, N, 2): the wheel commands the controller gave.
+      scores: (T, N): exp(-s (r / 18)^2) of the pose after each step; E is their sum.
+    """
+
+    poses: np.ndarray
+    tactile: np.ndarray
+    photo: np.ndarray
+    motors: np.ndarray
+    scores: np.ndarray
+
+    @property
+    def score(self) -> np.ndarray:
+        """(N,) the paper's E of each robot's trial."""
+        return self.scores.sum(axis=0)
+
+
+def run_trial(
+    backend: Backend,
+    controller: Controller,
+    steps: int,
+    *,
+    on_step: Callable[[int, Sensors], None] | None = None,
+) -> TrialTrace:
+    """Run ``steps`` control timesteps from the backend's current state (reset it first).
+
+    Each step: read the sensors, call ``on_step(t, sensors)`` if given (to record a video
+    frame, say), drive with ``controller(sensors)``, step, read the pose.
+    """
+    if not (isinstance(steps, int) and steps >= 1):
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    poses = [backend.pose()]
+    tactile, photo, motors = [], [], []
+    for t in range(steps):
+        sensors = backend.read()
+        if on_step is not None:
+            on_step(t, sensors)
+        command = controller(sensors)
+        backend.drive(command)
+        backend.step()
+        poses.append(backend.pose())
+        tactile.append(sensors.tactile)
+        photo.append(sensors.photo)
+        motors.append(np.asarray(command, dtype=np.float64))
+    poses_array = np.stack(poses)
+    return TrialTrace(
+        poses=poses_array,
+        tactile=np.stack(tactile),
+        photo=np.stack(photo),
+        motors=np.stack(motors),
+        scores=step_scores(np.hypot(poses_array[1:, :, 0], poses_array[1:, :, 1])),
+    )
+
+
+TRACE_COLUMNS = (
+    ("t", "x", "y", "heading")
+    + TACTILE_ORDER
+    + ("photo_left", "photo_right", "motor_left", "motor_right", "score")
+)
+
+
+def write_trace_csv(path: str | os.PathLike[str], trace: TrialTrace, robot: int = 0) -> Path:
+    """Write one robot's trace as CSV (one row per timestep, ``TRACE_COLUMNS``), atomically.
+
+    Row t holds the sensors read and the motors given at step t, and the pose after it.
+    """
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(TRACE_COLUMNS)
+    for t in range(trace.motors.shape[0]):
+        x, y, heading = trace.poses[t + 1, robot]
+        writer.writerow(
+            [t + 1, f"{x:.6f}", f"{y:.6f}", f"{heading:.6f}"]
+            + [int(v) for v in trace.tactile[t, robot]]
+            + [f"{v:.4f}" for v in trace.photo[t, robot]]
+            + [f"{v:.6f}" for v in trace.motors[t, robot]]
+            + [f"{trace.scores[t, robot]:.6f}"]
+        )
+    return write_text(path, out.getvalue())
+
+
+#: Starts "near the wall": centre distance uniform over the annulus area between these radii.
+NEAR_WALL_RADII = (12.0, 17.0)
+
+
+def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3) random start poses near the wall, at random headings."""
+    r_low, r_high = NEAR_WALL_RADII
+    radius = np.sqrt(rng.uniform(r_low**2, r_high**2, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    heading = rng.uniform(-np.pi, np.pi, n)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading])

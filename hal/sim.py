@@ -1,0 +1,108 @@
+"""The simulation backend: the HAL API over :class:`model.world.World`."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from hal.api import Backend, HalError, Sensors
+from hal.checks import checked_array, checked_poses
+from model import noise
+from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldConfig
+from model.world import World
+
+PhotoMode = Literal["rays", "camera"]
+
+
+class SimBackend(Backend):
+    """N simulated robots, each in its own arena.
+
+    Args:
+      n: number of robots.
+      config: the world's physical parameters.
+      nthread: threads stepping the batch (0: all CPUs); results do not depend on it.
+      photo_mode: "rays" (``Batch.ray``, the default and the fast path) or "camera" (each eye
+        rendered by a headless OpenGL camera and sampled from its pixels).
+    """
+
+    pose_source = "exact"
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        config: WorldConfig | None = None,
+        nthread: int = 0,
+        photo_mode: PhotoMode = "rays",
+    ) -> None:
+        super().__init__(n)
+        if photo_mode not in ("rays", "camera"):
+            raise ValueError(f"photo_mode must be 'rays' or 'camera', got {photo_mode!r}")
+        self.world = World(self.n, config=config, nthread=nthread)
+        self.control_dt = self.world.config.control_dt
+        self.photo_mode = photo_mode
+        self._camera = None
+        if photo_mode == "camera":
+            from model.camera import CameraEyes
+
+            self._camera = CameraEyes(self.world)
+        self._motors = np.zeros((self.n, 2))
+        self._was_reset = False
+
+    def _reset(self, poses: object, wall_heights: object, seeds: object) -> None:
+        poses = checked_poses("poses", poses, self.n, MAX_CENTRE_DISTANCE)
+        if wall_heights is None:
+            wall_heights = WALL_HEIGHT
+        if np.ndim(wall_heights) == 0:
+            wall_heights = [wall_heights] * self.n
+        low, high = (
+            WALL_HEIGHT_RANGE[0],
+            min(WALL_HEIGHT_RANGE[1], self.world.config.wall_height_max),
+        )
+        heights = checked_array("wall_heights", wall_heights, (self.n,), low=low, high=high)
+        keys = _noise_keys(seeds, self.n)
+        self.world.reset(poses, heights, keys)
+        self._motors = np.zeros((self.n, 2))
+        self._was_reset = True
+
+    def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
+        self.world.set_eyes(mount, accept)
+
+    def _read(self) -> Sensors:
+        photo = self._camera.photo(self.world) if self._camera else self.world.photo()
+        return Sensors(tactile=self.world.tactile(), photo=photo)
+
+    def _drive(self, motors: np.ndarray) -> None:
+        self._motors = motors
+
+    def _step(self) -> None:
+        if not self._was_reset:
+            raise HalError("reset() must be called before the first step()")
+        self.world.step(self._motors)
+
+    def _pose(self) -> np.ndarray:
+        return self.world.poses()
+
+    def _close(self) -> None:
+        self._motors = np.zeros((self.n, 2))
+        self.world.stop()
+        if self._camera is not None:
+            self._camera.close()
+
+
+def _noise_keys(seeds: object, n: int) -> np.ndarray:
+    """(n,) uint64 robot noise keys: from one int seed, or n given seeds (non-negative ints)."""
+    if seeds is None:
+        seeds = 0
+    if np.ndim(seeds) == 0:
+        if not isinstance(seeds, int | np.integer) or int(seeds) < 0:
+            raise ValueError(f"seeds must be a non-negative int or (n,) of them, got {seeds!r}")
+        return noise.robot_keys(int(seeds), n)
+    array = np.asarray(seeds)
+    if array.shape != (n,) or array.dtype.kind not in "iu" or (array < 0).any():
+        raise ValueError(
+            f"seeds must be a non-negative int or shape ({n},) non-negative ints, got "
+            f"shape {array.shape} dtype {array.dtype}"
+        )
+    return array.astype(np.uint64)

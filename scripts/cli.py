@@ -1,0 +1,134 @@
+"""``sagabot``: the command line. It parses arguments and calls the library; nothing more."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+# Headless rendering: the GL backend must be chosen before mujoco is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _trial(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from evolution import handwritten
+    from evolution.trial import near_wall_poses, run_trial, write_trace_csv
+    from hal.sim import SimBackend
+    from model.render import TrialRecorder, plot_trajectory, write_trial_video
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(args.seed)
+    start = near_wall_poses(rng, 1)
+    with SimBackend(1) as robot:
+        robot.set_eyes([handwritten.MOUNT], [handwritten.ACCEPT])
+        robot.reset(start, wall_heights=args.wall_height, seeds=args.seed)
+        recorder = TrialRecorder(robot.world)
+        trace = run_trial(
+            robot,
+            handwritten.braitenberg,
+            args.steps,
+            on_step=lambda t, sensors: recorder.record(photo=sensors.photo[0]),
+        )
+        recorder.record()
+        video = write_trial_video(out / f"trial.{args.format}", recorder, fps=args.fps)
+    plot = plot_trajectory(
+        out / "trajectory.png",
+        trace.poses[:, 0],
+        title=f"hand-written controller, wall height {args.wall_height:g}, "
+        f"E = {trace.score[0]:.1f}",
+    )
+    csv_path = write_trace_csv(out / "trace.csv", trace)
+    x, y, heading = start[0]
+    print(f"start pose: x={x:.2f} y={y:.2f} heading={heading:.2f} rad (seed {args.seed})")
+    print(f"E = {trace.score[0]:.2f} over {args.steps} timesteps")
+    print(f"video:      {video}")
+    print(f"trajectory: {plot}")
+    print(f"trace:      {csv_path}")
+    return 0
+
+
+def _model(args: argparse.Namespace) -> int:
+    from model.atomic import write_text
+    from model.config import WorldConfig
+    from model.mjcf import build_mjcf
+
+    path = write_text(args.out, build_mjcf(WorldConfig(scale=args.scale)))
+    print(f"model written to {path}; view it with: python -m mujoco.viewer --mjcf {path}")
+    return 0
+
+
+def _bench_world(args: argparse.Namespace) -> int:
+    from hal.bench import bench_world
+
+    print(f"robot control timesteps per second (median of {args.rounds} rounds of "
+          f"{args.round_steps} steps each mode, modes interleaved)")  # fmt: skip
+    bench_world(args.n, rounds=args.rounds, round_steps=args.round_steps, report=print)
+    return 0
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sagabot",
+        description="Evolve visually guided robot controllers (Cliff, Harvey & Husbands 1993).",
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    trial = commands.add_parser(
+        "trial", help="run one trial of the hand-written controller and render it"
+    )
+    trial.add_argument("--out", default="out/trial", help="output folder (default: out/trial)")
+    trial.add_argument("--seed", type=int, default=1, help="start pose and noise seed")
+    trial.add_argument("--steps", type=_positive_int, default=100, help="control timesteps")
+    trial.add_argument("--wall-height", type=_positive_float, default=15.0)
+    trial.add_argument("--format", choices=("webm", "mp4"), default="webm")
+    trial.add_argument("--fps", type=_positive_int, default=10)
+    trial.set_defaults(run=_trial)
+
+    model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
+    model.add_argument("--out", required=True, help="the .xml file to write")
+    model.add_argument("--scale", type=_positive_float, default=0.01, help="metres per unit")
+    model.set_defaults(run=_model)
+
+    bench = commands.add_parser("bench", help="benchmarks")
+    which = bench.add_subparsers(dest="bench", required=True)
+    world = which.add_parser("world", help="robot control timesteps per second")
+    world.add_argument("--n", type=_positive_int, nargs="+", default=[1, 64, 480])
+    world.add_argument("--rounds", type=_positive_int, default=7)
+    world.add_argument("--round-steps", type=_positive_int, default=20)
+    world.set_defaults(run=_bench_world)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, OSError) as error:
+        print(f"sagabot {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sagabot {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

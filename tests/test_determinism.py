@@ -1,0 +1,55 @@
+"""Same seed, same trajectories: whatever the thread count, whatever the batch."""
+
+import numpy as np
+
+from hal.sim import SimBackend
+
+
+def trajectories(n, nthread, seeds, poses, heights, motors):
+    with SimBackend(n, nthread=nthread) as robots:
+        robots.set_eyes(np.full(n, 0.5), np.full(n, 0.8))
+        robots.reset(poses, wall_heights=heights, seeds=seeds)
+        out = []
+        for command in motors:
+            robots.drive(command)
+            robots.step()
+            sensors = robots.read()
+            out.append(np.concatenate([robots.pose(), sensors.photo, sensors.tactile], axis=1))
+    return np.stack(out)
+
+
+def scenario(n, seed=5, steps=40):
+    rng = np.random.default_rng(seed)
+    radius = np.sqrt(rng.uniform(0, 17**2, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    poses = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), angle])
+    motors = np.repeat(rng.uniform(-1, 1, (steps // 5, n, 2)), 5, axis=0)
+    return rng.integers(0, 2**32, n), poses, rng.uniform(5, 40, n), motors
+
+
+def test_identical_for_any_thread_count():
+    seeds, poses, heights, motors = scenario(64)
+    one = trajectories(64, 1, seeds, poses, heights, motors)
+    two = trajectories(64, 2, seeds, poses, heights, motors)
+    np.testing.assert_array_equal(one, two)
+
+
+def test_robot_of_a_batch_moves_as_it_does_alone():
+    seeds, poses, heights, motors = scenario(64)
+    batch = trajectories(64, 0, seeds, poses, heights, motors)
+    for k in (0, 17, 63):
+        alone = trajectories(
+            1, 1, seeds[k : k + 1], poses[k : k + 1], heights[k : k + 1], motors[:, k : k + 1]
+        )
+        np.testing.assert_array_equal(batch[:, k : k + 1], alone)
+
+
+def test_different_seeds_give_different_noise():
+    _, poses, heights, motors = scenario(2)
+    poses[1] = poses[0]
+    heights[1] = heights[0]
+    motors[:, 1] = motors[:, 0]
+    out = trajectories(2, 1, np.array([1, 2]), poses, heights, motors)
+    assert not np.array_equal(out[:, 0, :3], out[:, 1, :3])
+    same = trajectories(2, 1, np.array([1, 1]), poses, heights, motors)
+    np.testing.assert_array_equal(same[:, 0], same[:, 1])

@@ -1,0 +1,90 @@
+"""Photoreceptor readings against values computed by hand from the arena's geometry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hal.sim import SimBackend
+from model.config import ARENA_RADIUS, EYE_HEIGHT, ROBOT_RADIUS, WorldConfig
+from model.eyes import SAMPLE_OFFSETS
+
+# The wall is 36 flat panels tangent to the circle of radius 20: a sample whose wall hit lies
+# closer than this to the wall's bottom or top edge is too close to call against a true circle.
+POLYGON_MARGIN = 0.25
+
+
+def hand_value(pose, mount, accept, wall_height, *, eye="left"):
+    """Fraction of an eye's 16 samples that see white, from the geometry of a circular arena."""
+    x, y, heading = pose
+    side = 1 if eye == "left" else -1
+    axis = heading + side * mount
+    ex, ey = x + ROBOT_RADIUS * math.cos(axis), y + ROBOT_RADIUS * math.sin(axis)
+    white = 0
+    for du, dv in SAMPLE_OFFSETS:
+        az, el = axis + du * accept, dv * accept
+        dx, dy = math.cos(az), math.sin(az)
+        b = ex * dx + ey * dy
+        reach = -b + math.sqrt(b * b - (ex * ex + ey * ey) + ARENA_RADIUS**2)
+        z = EYE_HEIGHT + reach * math.tan(el)
+        assert min(abs(z), abs(z - wall_height)) > POLYGON_MARGIN, "sample too close to an edge"
+        white += not 0 < z < wall_height
+    return white / 16
+
+
+def read_photo(pose, mount, accept, wall_height):
+    config = WorldConfig(motor_noise=0.0, motion_noise=0.0)
+    with SimBackend(1, config=config) as robot:
+        robot.set_eyes([mount], [accept])
+        robot.reset([pose], wall_heights=wall_height)
+        return robot.read().photo[0]
+
+
+@pytest.mark.parametrize(
+    ("pose", "mount", "accept", "wall_height"),
+    [
+        ((0.0, 0.0, 0.0), math.pi / 4, math.pi / 4, 15.0),  # at the centre
+        ((0.0, 0.0, 1.0), math.pi / 3, 1.5, 15.0),
+        ((0.0, 0.0, 0.0), math.pi / 6, math.pi / 3, 5.0),
+        ((0.0, 0.0, -2.0), 0.4, 1.2, 40.0),
+        ((18.0, 0.0, math.pi), math.pi / 4, math.pi / 2.5, 15.0),  # at the wall, facing away
+        ((-9.0, 5.0, 0.3), 2.0, 0.7, 10.0),
+    ],
+)
+def test_reading_matches_hand_computed_fraction(pose, mount, accept, wall_height):
+    photo = read_photo(pose, mount, accept, wall_height)
+    expected = [hand_value(pose, mount, accept, wall_height, eye=e) for e in ("left", "right")]
+    assert photo.tolist() == expected
+
+
+def test_centre_facing_wall_sees_floor_below_wall_for_known_cone():
+    # Eye 18 from the wall at height 3; wall top 15 at elevation atan(12/18) = 33.7 deg, bottom
+    # at -atan(3/18) = -9.5 deg. A 60-degree square view samples rows at +-22.5 and +-7.5 deg:
+    # only the -22.5 deg row sees the floor, so 4 of 16 samples are white.
+    photo = read_photo((0.0, 0.0, 0.0), 1e-6, math.pi / 3, 15.0)
+    assert photo.tolist() == [0.25, 0.25]
+
+
+def test_against_the_wall_facing_it_is_black():
+    photo = read_photo((18.0, 0.0, 0.0), 0.0, math.pi / 4, 15.0)
+    assert photo.tolist() == [0.0, 0.0]
+
+
+def test_lower_walls_make_the_centre_brighter():
+    values = [read_photo((0.0, 0.0, 0.0), math.pi / 4, math.pi / 2, h)[0] for h in (40, 15, 5)]
+    assert values[0] < values[1] < values[2]
+
+
+def test_every_reading_is_one_of_17_levels():
+    rng = np.random.default_rng(3)
+    n = 32
+    radius = np.sqrt(rng.uniform(0, 18**2, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    poses = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), angle])
+    with SimBackend(n) as robots:
+        robots.set_eyes(rng.uniform(0, np.pi, n), rng.uniform(0.1, 1.5, n))
+        robots.reset(poses, wall_heights=rng.uniform(5, 40, n))
+        photo = robots.read().photo
+    assert photo.shape == (n, 2)
+    np.testing.assert_array_equal(photo * 16, np.round(photo * 16))
+    assert ((photo >= 0) & (photo <= 1)).all()

@@ -1,0 +1,68 @@
+"""Bumpers and whiskers read from MuJoCo contacts."""
+
+import numpy as np
+
+from hal.api import TACTILE_ORDER
+from hal.sim import SimBackend
+from model.config import WorldConfig
+
+FB, BB, FRW, BRW, BLW, FLW = range(6)
+
+
+def drive_log(pose, motors, steps):
+    """The tactile reading after each of ``steps`` steps under constant ``motors``."""
+    with SimBackend(1, config=WorldConfig(motor_noise=0.0, motion_noise=0.0)) as robot:
+        robot.reset([pose])
+        robot.drive([motors])
+        log = []
+        for _ in range(steps):
+            robot.step()
+            log.append(robot.read().tactile[0].copy())
+    return np.array(log)
+
+
+def first_on(log, index):
+    hits = np.flatnonzero(log[:, index])
+    return int(hits[0]) if hits.size else None
+
+
+def test_order_is_the_papers():
+    assert TACTILE_ORDER == ("FB", "BB", "FRW", "BRW", "BLW", "FLW")
+
+
+def test_driving_forward_into_the_wall_sets_front_bumper_and_front_whiskers():
+    log = drive_log((10.0, 0.0, 0.0), (1.0, 1.0), 20)
+    assert log[-1].tolist() == [1, 0, 1, 0, 0, 1]
+
+
+def test_whiskers_fire_before_the_bumper():
+    log = drive_log((10.0, 0.0, 0.0), (1.0, 1.0), 20)
+    bumper, right, left = first_on(log, FB), first_on(log, FRW), first_on(log, FLW)
+    assert None not in (bumper, right, left)
+    assert right < bumper and left < bumper
+    assert not log[: min(right, left)].any(), "nothing touches before the first whisker"
+
+
+def test_reversing_into_the_wall_sets_back_bumper():
+    log = drive_log((10.0, 0.0, np.pi), (-1.0, -1.0), 20)
+    assert log[-1, BB] == 1 and log[-1, FB] == 0
+    assert log[-1, BRW] == 1 and log[-1, BLW] == 1
+
+
+def test_spinning_at_the_centre_touches_nothing():
+    log = drive_log((0.0, 0.0, 0.0), (1.0, -1.0), 30)
+    assert not log.any()
+
+
+def test_wall_stops_the_robot_without_bounce_or_tunnelling():
+    with SimBackend(1) as robot:
+        robot.reset([(10.0, 0.0, 0.0)])
+        robot.drive([(1.0, 1.0)])
+        distances = []
+        for _ in range(30):
+            robot.step()
+            distances.append(np.hypot(*robot.pose()[0, :2]))
+    distances = np.array(distances)
+    assert distances.max() < 18.1, "the body never passes into the wall"
+    # Inelastic: once pressed against the wall it stays there.
+    assert np.abs(distances[-10:] - distances[-1]).max() < 0.1
