@@ -37,3 +37,20 @@ def braitenberg(sensors: Sensors) -> np.ndarray:
     forward = np.where(bumped_front, -0.5, np.where(bumped_back, 0.5, forward))
     motors = np.column_stack([forward - turn / 2, forward + turn / 2])
     return np.clip(motors, -1.0, 1.0)
+
+
+def pose_oracle(poses: np.ndarray) -> np.ndarray:
+    """(N, 2) wheel commands that steer each robot straight to the centre from its known pose.
+
+    Not a visual controller: it cheats with the exact pose, to show the best score a trial
+    allows (turn toward the centre on the spot, drive there at top speed, stop), given the
+    drive's speed, the noise, and starts near the wall.
+    """
+    x, y, heading = poses[:, 0], poses[:, 1], poses[:, 2]
+    distance = np.hypot(x, y)
+    error = np.angle(np.exp(1j * (np.arctan2(-y, -x) - heading)))
+    turn = np.clip(2.0 * error, -1.0, 1.0)
+    forward = np.where(np.abs(error) < 0.5, np.clip(distance / 2, 0.0, 1.0), 0.0)
+    scale = np.maximum(1.0, np.abs(forward) + np.abs(turn) / 2)
+    motors = np.column_stack([forward - turn / 2, forward + turn / 2]) / scale[:, None]
+    return np.where(distance[:, None] < 0.3, 0.0, motors)

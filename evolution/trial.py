@@ -106,7 +106,7 @@ def write_trace_csv(path: str | os.PathLike[str], trace: TrialTrace, robot: int 
 
 
 #: Starts "near the wall": centre distance uniform over the annulus area between these radii.
-NEAR_WALL_RADII = (12.0, 17.0)
+NEAR_WALL_RADII = (14.0, 17.0)
 
 
 def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -116,3 +116,18 @@ def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
     angle = rng.uniform(-np.pi, np.pi, n)
     heading = rng.uniform(-np.pi, np.pi, n)
     return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading])
+
+
+def best_attainable_scores(
+    n: int = 480, *, steps: int = 100, seed: int = 0, wall_height: float = 15.0
+) -> np.ndarray:
+    """(n,) E of the pose oracle (``handwritten.pose_oracle``) from near-wall starts: what the
+    drive, the noise and the start distribution let the best controller score."""
+    from evolution.handwritten import pose_oracle
+    from hal.sim import SimBackend
+
+    rng = np.random.default_rng(seed)
+    with SimBackend(n) as robots:
+        robots.reset(near_wall_poses(rng, n), wall_heights=wall_height, seeds=seed)
+        trace = run_trial(robots, lambda _sensors: pose_oracle(robots.pose()), steps)
+    return trace.score

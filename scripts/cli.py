@@ -71,6 +71,21 @@ def _bench_world(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_score(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from evolution.trial import NEAR_WALL_RADII, best_attainable_scores
+
+    scores = best_attainable_scores(args.n, seed=args.seed)
+    low, high = NEAR_WALL_RADII
+    p5, p50, p95 = np.percentile(scores, [5, 50, 95])
+    print(f"best attainable E: pose oracle, {args.n} trials of 100 timesteps, starts at "
+          f"{low:g}-{high:g} from the centre, wall height 15")  # fmt: skip
+    print(f"median {p50:.1f}   5th-95th percentile {p5:.1f}-{p95:.1f}   "
+          f"min {scores.min():.1f}   max {scores.max():.1f}")  # fmt: skip
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -115,6 +130,10 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument("--rounds", type=_positive_int, default=7)
     world.add_argument("--round-steps", type=_positive_int, default=20)
     world.set_defaults(run=_bench_world)
+    score = which.add_parser("score", help="the best score a trial allows (a pose oracle)")
+    score.add_argument("--n", type=_positive_int, default=480, help="trials")
+    score.add_argument("--seed", type=int, default=0)
+    score.set_defaults(run=_bench_score)
     return parser
 
 

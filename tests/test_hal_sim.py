@@ -1,0 +1,48 @@
+"""The sim backend against the HAL conformance suite, and what only a simulation can do."""
+
+import numpy as np
+import pytest
+
+from hal.sim import SimBackend
+from tests.hal_conformance import BackendConformance
+
+
+class TestSimConformance(BackendConformance):
+    sizes = (1, 3)
+
+    def make_backend(self, n):
+        return SimBackend(n)
+
+    def motors_stopped(self, backend):
+        return not backend.world.batch.bind("ctrl").any()
+
+
+def test_wall_heights_outside_their_range_are_refused():
+    with SimBackend(2) as robots, pytest.raises(ValueError, match=r"wall_heights must be <= 40"):
+        robots.reset(np.zeros((2, 3)), wall_heights=[15.0, 41.0])
+
+
+def test_wall_height_per_robot_changes_what_it_sees():
+    with SimBackend(2) as robots:
+        robots.set_eyes([0.5, 0.5], [1.5, 1.5])
+        robots.reset(np.zeros((2, 3)), wall_heights=[5.0, 40.0])
+        photo = robots.read().photo
+    assert photo[0, 0] > photo[1, 0]
+
+
+@pytest.mark.parametrize("seeds", [-1, 1.5, "x", np.zeros(3, dtype=int)])
+def test_bad_seeds_are_refused(seeds):
+    with SimBackend(2) as robots, pytest.raises(ValueError, match="seeds"):
+        robots.reset(np.zeros((2, 3)), seeds=seeds)
+
+
+def test_step_before_reset_is_an_error():
+    from hal.api import HalError
+
+    with SimBackend(1) as robot, pytest.raises(HalError, match="reset"):
+        robot.step()
+
+
+def test_unknown_photo_mode_is_refused():
+    with pytest.raises(ValueError, match="photo_mode"):
+        SimBackend(1, photo_mode="sonar")
