@@ -41,12 +41,8 @@ def test_whiskers_point_out_at_the_papers_angles():
     for name, angle in WHISKER_ANGLES.items():
         tip = data.site(f"{name.lower()}_touch").xpos
         assert math.atan2(tip[1], tip[0]) == pytest.approx(angle, abs=1e-6)
-    assert WHISKER_ANGLES == {
-        "FRW": -math.pi / 4,
-        "BRW": -3 * math.pi / 4,
-        "BLW": 3 * math.pi / 4,
-        "FLW": math.pi / 4,
-    }
+    papers = {"FRW": -math.pi / 4, "BRW": -3 * math.pi / 4, "BLW": 3 * math.pi / 4}
+    assert papers | {"FLW": math.pi / 4} == WHISKER_ANGLES
 
 
 def test_scale_is_configurable():
