@@ -46,7 +46,7 @@ class SimBackend(Backend):
         if photo_mode == "camera":
             from model.camera import CameraEyes
 
-            self._camera = CameraEyes(self.world)
+            self._camera = CameraEyes.from_world(self.world)
         self._motors = np.zeros((self.n, 2))
         self._was_reset = False
 

@@ -16,8 +16,9 @@ ROBOT_RADIUS = 2.0
 ROBOT_HEIGHT = 4.0
 ARENA_RADIUS = 20.0
 WALL_HEIGHT = 15.0
-#: Wall heights the batch accepts; the paper's experiments use 5 to 40.
-WALL_HEIGHT_RANGE = (1.0, 40.0)
+#: Wall heights the batch accepts: the paper's 5 to 40 (a lower wall would put the eyes at or
+#: above the ceiling).
+WALL_HEIGHT_RANGE = (5.0, 40.0)
 #: Largest distance of the robot's centre from the arena's centre (the paper's max |r|).
 MAX_CENTRE_DISTANCE = ARENA_RADIUS - ROBOT_RADIUS
 

@@ -46,3 +46,25 @@ def test_step_before_reset_is_an_error():
 def test_unknown_photo_mode_is_refused():
     with pytest.raises(ValueError, match="photo_mode"):
         SimBackend(1, photo_mode="sonar")
+
+
+class TestSimCameraConformance(BackendConformance):
+    """The camera-rendered photoreceptors behind the same API."""
+
+    sizes = (2,)
+
+    def make_backend(self, n):
+        return SimBackend(n, photo_mode="camera")
+
+    def motors_stopped(self, backend):
+        return not backend.world.batch.bind("ctrl").any()
+
+
+def test_camera_mode_reads_as_ray_mode_at_the_centre():
+    readings = []
+    for mode in ("rays", "camera"):
+        with SimBackend(1, photo_mode=mode) as robot:
+            robot.set_eyes([0.4], [1.0])
+            robot.reset(np.zeros((1, 3)), wall_heights=15.0)
+            readings.append(robot.read().photo)
+    np.testing.assert_array_equal(readings[0], readings[1])
