@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside ``path`` (same suffix) to write; on success fsync it and
-    rename it over ``path``; on failure remove it and leave ``path`` as it was."""
+    """Yield a fresh temporary path beside ``path`` to write; on success fsync it and rename it
+    over ``path``; on any exception remove it and leave ``path`` as it was.
+
+    The temporary name keeps the suffix, because OpenCV and matplotlib pick the format from it,
+    and is a random name rather than ``mkstemp``'s, so the writer creates the file with the
+    usual permissions. Missing parent directories are created.
+    """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    temporary = Path(tmp)
+    temporary = target.parent / f".{target.stem}.{uuid.uuid4().hex}.tmp{target.suffix}"
     try:
         yield temporary
         with open(temporary, "rb") as f:

@@ -26,12 +26,10 @@ import sys
 _GL_CHOSEN_BEFORE_IMPORT = "MUJOCO_GL" in os.environ or "mujoco" not in sys.modules
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import contextlib  # noqa: E402
 import copy  # noqa: E402
 import dataclasses  # noqa: E402
 import math  # noqa: E402
-import uuid  # noqa: E402
-from collections.abc import Iterator, Sequence  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import TYPE_CHECKING  # noqa: E402
 
@@ -44,6 +42,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from model import eyes  # noqa: E402
+from model.atomic import atomic_path  # noqa: E402
 from model.config import ARENA_RADIUS, ROBOT_RADIUS  # noqa: E402
 from model.mjcf import GROUP_CEILING  # noqa: E402
 
@@ -146,28 +145,6 @@ def _check_size(size: object) -> int:
     if size < MIN_VIDEO_SIZE or size % 2:
         raise ValueError(f"size must be an even integer >= {MIN_VIDEO_SIZE}, got {size!r}")
     return int(size)
-
-
-@contextlib.contextmanager
-def _atomic_target(path: Path) -> Iterator[Path]:
-    """Yield a fresh path beside ``path`` (same suffix) to write; on success move it onto ``path``.
-
-    The temporary name is random (a UUID) rather than created by ``mkstemp``, so the writer
-    creates the file with the usual permissions (``mkstemp``'s would stay 0600 after the move).
-    The suffix is kept because OpenCV and matplotlib pick the format from it. On any exception
-    the temporary file is removed and the target is left as it was.
-    """
-    parent = path.parent
-    if not parent.is_dir():
-        raise FileNotFoundError(f"cannot write {str(path)!r}: directory {str(parent)!r} is missing")
-    tmp = parent / f".{path.stem}.{uuid.uuid4().hex}.tmp{path.suffix}"
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
 
 
 @dataclasses.dataclass(frozen=True)
@@ -520,7 +497,7 @@ def write_trial_video(
         raise ValueError(f"recorder must be a TrialRecorder, got {type(recorder).__name__}")
     if len(recorder) == 0:
         raise ValueError("recorder has no records: call record() during the trial")
-    with TrialRenderer(recorder, size=size, inset=inset) as frames, _atomic_target(path) as tmp:
+    with TrialRenderer(recorder, size=size, inset=inset) as frames, atomic_path(path) as tmp:
         writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), fps, (size, size))
         try:
             if not writer.isOpened():
@@ -554,7 +531,7 @@ def write_trial_frame(
         raise ValueError(f"index must be in [{-len(recorder)}, {len(recorder)}), got {index}")
     with TrialRenderer(recorder, size=size, inset=inset) as frames:
         image = frames.frame(index)
-    with _atomic_target(path) as tmp:
+    with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), image):
             raise RuntimeError(f"OpenCV could not write {str(path)!r}")
     return path
@@ -654,6 +631,6 @@ def plot_trajectory(
     ax.set_ylabel("y (arena units)")
     if title is not None:
         ax.set_title(title)
-    with _atomic_target(path) as tmp:
+    with atomic_path(path) as tmp:
         figure.savefig(tmp, format=path.suffix.lower()[1:])
     return path
