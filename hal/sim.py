@@ -5,12 +5,13 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from mujoco.batch import SimulationError
 
-from hal.api import Backend, HalError, Sensors
+from hal.api import Backend, HalError, HalFault, Sensors
 from hal.checks import checked_array, checked_poses
 from model import noise
 from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldConfig
-from model.world import World
+from model.world import World, WorldDiverged
 
 PhotoMode = Literal["rays", "camera"]
 
@@ -79,7 +80,11 @@ class SimBackend(Backend):
     def _step(self) -> None:
         if not self._was_reset:
             raise HalError("reset() must be called before the first step()")
-        self.world.step(self._motors)
+        try:
+            self.world.step(self._motors)
+        except (WorldDiverged, SimulationError) as error:
+            self.world.stop()
+            raise HalFault(f"simulation failed: {error}") from error
 
     def _pose(self) -> np.ndarray:
         return self.world.poses()

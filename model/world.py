@@ -14,10 +14,29 @@ import numpy as np
 from mujoco.batch import Batch
 
 from model import eyes, noise
-from model.config import ROBOT_RADIUS, WALL_HEIGHT, WorldConfig
+from model.config import WALL_HEIGHT, WorldConfig
 from model.mjcf import EYE_GROUPS, TACTILE_NAMES, build_mjcf, wall_offset
 
 _NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
+# MuJoCo resets a simulation whose state turns non-finite and only counts a warning: a robot
+# would jump back to the arena's centre, so these counters are checked after every step.
+_DIVERGENCE_WARNINGS = [
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+]
+
+
+class WorldDiverged(RuntimeError):
+    """Some robots' simulations became numerically unstable; the world must be reset."""
+
+    def __init__(self, robots: np.ndarray, step: int) -> None:
+        self.robots = robots
+        shown = ", ".join(str(i) for i in robots[:8]) + (", ..." if len(robots) > 8 else "")
+        super().__init__(
+            f"the physics of {len(robots)} robot(s) ({shown}) became unstable at control "
+            f"timestep {step}; reset the world"
+        )
 
 
 def quat_to_yaw(quat: np.ndarray) -> np.ndarray:
@@ -127,6 +146,9 @@ class World:
         self._xfrc[:, self._robot, 5] = push[:, 2]
         self.batch.step(nstep=c.substeps)
         self.steps += 1
+        diverged = (self.batch.warning[:, _DIVERGENCE_WARNINGS, 1] > 0).any(axis=1)
+        if diverged.any():
+            raise WorldDiverged(np.flatnonzero(diverged), self.steps)
 
     def stop(self) -> None:
         """Zero every wheel command and push at once."""
@@ -171,4 +193,4 @@ class World:
         return np.hypot(*self.poses()[:, :2].T)
 
 
-__all__ = ["ROBOT_RADIUS", "World", "quat_to_mat", "quat_to_yaw"]
+__all__ = ["World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]

@@ -68,3 +68,14 @@ def test_camera_mode_reads_as_ray_mode_at_the_centre():
             robot.reset(np.zeros((1, 3)), wall_heights=15.0)
             readings.append(robot.read().photo)
     np.testing.assert_array_equal(readings[0], readings[1])
+
+
+def test_a_diverging_simulation_is_a_fault_not_a_silent_reset():
+    from hal.api import HalFault
+
+    with SimBackend(3) as robots:
+        robots.reset(np.zeros((3, 3)))
+        robots.world.batch.bind("qvel")[1] = 1e30  # what a numerical blow-up looks like
+        robots.drive(np.zeros((3, 2)))
+        with pytest.raises(HalFault, match=r"1 robot\(s\) \(1\) became unstable"):
+            robots.step()
