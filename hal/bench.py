@@ -1,5 +1,6 @@
-"""Throughput of the simulated world: robot control timesteps per second, physics only and with
-full sensing (touch, 32 rays per robot, and the reading through the HAL), measured side by side."""
+"""Benchmarks of the simulated world: throughput (robot control timesteps per second, physics
+only and with full sensing through the HAL, side by side) and the camera-rendered photoreceptors
+against the ray-traced ones."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hal.sim import SimBackend
+from model.config import ACCEPT_RANGE, MAX_CENTRE_DISTANCE, MOUNT_RANGE, WALL_HEIGHT_RANGE
 
 DEFAULT_SIZES = (1, 64, 480)
 #: Control timesteps per timed round, and rounds per mode; the modes alternate round by round so
@@ -84,4 +86,46 @@ def format_row(result: WorldBench) -> str:
     return (
         f"N={result.n:<5d} physics {result.physics:9.0f} steps/s   "
         f"full sensing {result.sensing:9.0f} steps/s   ratio {result.ratio:.2f}"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class EyesBench:
+    readings: int
+    within_one_level: float
+    """Fraction of readings where camera and ray mode differ by at most 1/16."""
+    exact: float
+    largest_difference: int
+    """In levels (sixteenths)."""
+    rays_seconds: float
+    camera_seconds: float
+
+
+def bench_eyes(n: int = 200, *, seed: int = 1993) -> EyesBench:
+    """Camera-rendered against ray-traced photoreceptors at n random poses (|r| <= 18, wall
+    heights 5-40) with random eye settings: agreement and the time each mode takes."""
+    rng = np.random.default_rng(seed)
+    radius = MAX_CENTRE_DISTANCE * np.sqrt(rng.uniform(0.0, 1.0, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    poses = np.column_stack(
+        [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi, n)]
+    )
+    heights = rng.uniform(*WALL_HEIGHT_RANGE, n)
+    mount, accept = rng.uniform(*MOUNT_RANGE, n), rng.uniform(*ACCEPT_RANGE, n)
+    photo, seconds = {}, {}
+    for mode in ("rays", "camera"):
+        with SimBackend(n, photo_mode=mode) as robots:
+            robots.set_eyes(mount, accept)
+            robots.reset(poses, wall_heights=heights, seeds=seed)
+            start = time.perf_counter()
+            photo[mode] = robots.read().photo
+            seconds[mode] = time.perf_counter() - start
+    levels = np.abs(np.round((photo["camera"] - photo["rays"]) * 16)).astype(int)
+    return EyesBench(
+        readings=levels.size,
+        within_one_level=float((levels <= 1).mean()),
+        exact=float((levels == 0).mean()),
+        largest_difference=int(levels.max()),
+        rays_seconds=seconds["rays"],
+        camera_seconds=seconds["camera"],
     )

@@ -86,6 +86,19 @@ def _bench_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_eyes(args: argparse.Namespace) -> int:
+    from hal.bench import bench_eyes
+
+    result = bench_eyes(args.n, seed=args.seed)
+    print(f"camera-rendered vs ray-traced photoreceptors: {result.readings} readings "
+          f"({args.n} random robots, wall heights 5-40, random eye settings)")  # fmt: skip
+    print(f"within one level {result.within_one_level:.1%}   exact {result.exact:.1%}   "
+          f"largest difference {result.largest_difference}/16")  # fmt: skip
+    print(f"time for one reading of all robots: rays {result.rays_seconds * 1e3:.1f} ms, "
+          f"camera {result.camera_seconds * 1e3:.0f} ms")  # fmt: skip
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -134,6 +147,10 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--n", type=_positive_int, default=480, help="trials")
     score.add_argument("--seed", type=int, default=0)
     score.set_defaults(run=_bench_score)
+    eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
+    eyes.add_argument("--n", type=_positive_int, default=200, help="random robots")
+    eyes.add_argument("--seed", type=int, default=1993)
+    eyes.set_defaults(run=_bench_eyes)
     return parser
 
 
