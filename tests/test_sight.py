@@ -88,3 +88,11 @@ def test_every_reading_is_one_of_17_levels():
     assert photo.shape == (n, 2)
     np.testing.assert_array_equal(photo * 16, np.round(photo * 16))
     assert ((photo >= 0) & (photo <= 1)).all()
+
+
+def test_left_eye_sees_the_wall_on_the_robots_left():
+    # At (0, 15) facing +x the wall is close on the left (+y) and far on the right.
+    left, right = read_photo((0.0, 15.0, 0.0), math.pi / 3, math.pi / 2.5, 15.0)
+    assert left < right
+    mirrored = read_photo((0.0, -15.0, 0.0), math.pi / 3, math.pi / 2.5, 15.0)
+    assert mirrored.tolist() == [right, left]
