@@ -14,6 +14,7 @@ import numpy as np
 from evolution.fitness import step_scores
 from hal.api import TACTILE_ORDER, Backend, Sensors
 from model.atomic import write_text
+from model.config import WALL_HEIGHT
 
 Controller = Callable[[Sensors], np.ndarray]
 
@@ -118,8 +119,66 @@ def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading])
 
 
+@dataclasses.dataclass(frozen=True)
+class DemoTrial:
+    """What ``demo_trial`` made: the start pose, E, and the files written."""
+
+    start: np.ndarray
+    score: float
+    video: Path
+    plot: Path
+    trace: Path
+
+
+#: Defaults of the main job until evolution lands.
+DEMO_STEPS = 100
+DEMO_FPS = 10.0
+
+
+def demo_trial(
+    out: str | os.PathLike[str],
+    *,
+    seed: int = 1,
+    steps: int = DEMO_STEPS,
+    wall_height: float = WALL_HEIGHT,
+    video_format: str = "webm",
+    fps: float = DEMO_FPS,
+) -> DemoTrial:
+    """One trial of the hand-written controller from a random start near the wall, rendered:
+    ``out``/trial.webm (or .mp4), trajectory.png and trace.csv."""
+    from evolution import handwritten
+    from hal.sim import SimBackend
+    from model.render import plot_trajectory, write_trial_video
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if video_format not in ("webm", "mp4"):
+        raise ValueError(f"video_format must be 'webm' or 'mp4', got {video_format!r}")
+    out = Path(out)
+    start = near_wall_poses(np.random.default_rng(seed), 1)
+    with SimBackend(1) as robot:
+        robot.set_eyes([handwritten.MOUNT], [handwritten.ACCEPT])
+        robot.reset(start, wall_heights=wall_height, seeds=seed)
+        recorder = robot.recorder()
+        trace = run_trial(
+            robot,
+            handwritten.braitenberg,
+            steps,
+            on_step=lambda _t, sensors: recorder.record(photo=sensors.photo[0]),
+        )
+        recorder.record()
+        video = write_trial_video(out / f"trial.{video_format}", recorder, fps=fps)
+    score = float(trace.score[0])
+    plot = plot_trajectory(
+        out / "trajectory.png",
+        trace.poses[:, 0],
+        title=f"hand-written controller, wall height {wall_height:g}, E = {score:.1f}",
+    )
+    return DemoTrial(start[0], score, video, plot, write_trace_csv(out / "trace.csv", trace))
+
+
 def best_attainable_scores(
-    n: int = 480, *, steps: int = 100, seed: int = 0, wall_height: float = 15.0
+    n: int = 480, *, steps: int = DEMO_STEPS, seed: int = 0, wall_height: float = WALL_HEIGHT
 ) -> np.ndarray:
     """(n,) E of the pose oracle (``handwritten.pose_oracle``) from near-wall starts: what the
     drive, the noise and the start distribution let the best controller score."""

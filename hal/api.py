@@ -28,9 +28,10 @@ import numpy as np
 
 from hal.checks import checked_array
 from model.config import ACCEPT_RANGE, MOUNT_RANGE
+from model.mjcf import TACTILE_NAMES
 
 #: Sensor order of ``Sensors.tactile``: the paper's FB, BB, FRW, BRW, BLW, FLW.
-TACTILE_ORDER = ("FB", "BB", "FRW", "BRW", "BLW", "FLW")
+TACTILE_ORDER = TACTILE_NAMES
 #: Order of ``Sensors.photo`` and of the motor columns.
 SIDES = ("left", "right")
 
@@ -87,7 +88,7 @@ class Backend(abc.ABC):
     pose_source: Literal["exact", "measured"]
 
     def __init__(self, n: int) -> None:
-        if not (isinstance(n, int | np.integer) and n >= 1):
+        if isinstance(n, bool) or not (isinstance(n, int | np.integer) and n >= 1):
             raise ValueError(f"n must be an integer >= 1, got {n!r}")
         self.n = int(n)
         self._closed = False
@@ -105,7 +106,8 @@ class Backend(abc.ABC):
         Args:
           poses: (N, 3) start poses; each centre within 18 of the arena centre.
           wall_heights: (N,) or one height for all, where the backend can set it (simulation).
-          seeds: noise seeds, (N,) one per robot or one int for the batch, where there is noise.
+          seeds: noise seeds where there is noise: one int for the batch, or (N,) one per robot
+            (then a robot with seed s draws the same noise in any batch).
         """
         self._check_open()
         self._reset(poses, wall_heights, seeds)
@@ -144,11 +146,12 @@ class Backend(abc.ABC):
         return self._pose()
 
     def close(self) -> None:
-        """Stop the motors and release the backend. Safe to call again."""
+        """Stop the motors and release the backend. Safe to call again; if stopping fails, the
+        error propagates and the backend stays open, so that a retry tries to stop again."""
         if self._closed:
             return
-        self._closed = True
         self._close()
+        self._closed = True
 
     @property
     def closed(self) -> bool:

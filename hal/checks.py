@@ -13,11 +13,17 @@ def checked_array(
     low: float | None = None,
     high: float | None = None,
 ) -> np.ndarray:
-    """``value`` as a float64 array of ``shape``, finite and within [low, high], or ValueError."""
+    """A float64 copy of ``value`` of ``shape``, finite and within [low, high], or ValueError.
+
+    A copy, so that a caller who changes its array later cannot change what was checked."""
     try:
-        array = np.asarray(value, dtype=np.float64)
+        if np.iscomplexobj(value) or np.asarray(value).dtype.kind not in "biuf":
+            raise TypeError("not real numbers")
+        array = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be numbers of shape {shape}, got {value!r:.80}") from error
+        raise ValueError(
+            f"{name} must be real numbers of shape {shape}, got {value!r:.80}"
+        ) from error
     if array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
     bad = ~np.isfinite(array)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from mujoco.batch import SimulationError
@@ -12,6 +12,9 @@ from hal.checks import checked_array, checked_poses
 from model import noise
 from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldConfig
 from model.world import World, WorldDiverged
+
+if TYPE_CHECKING:
+    from model.render import TrialRecorder
 
 PhotoMode = Literal["rays", "camera"]
 
@@ -38,6 +41,10 @@ class SimBackend(Backend):
         photo_mode: PhotoMode = "rays",
     ) -> None:
         super().__init__(n)
+        if config is not None and not isinstance(config, WorldConfig):
+            raise ValueError(f"config must be a WorldConfig, got {type(config).__name__}")
+        if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
+            raise ValueError(f"nthread must be an int >= 0 (0: all CPUs), got {nthread!r}")
         if photo_mode not in ("rays", "camera"):
             raise ValueError(f"photo_mode must be 'rays' or 'camera', got {photo_mode!r}")
         self.world = World(self.n, config=config, nthread=nthread)
@@ -66,6 +73,14 @@ class SimBackend(Backend):
         self.world.reset(poses, heights, keys)
         self._motors = np.zeros((self.n, 2))
         self._was_reset = True
+
+    def recorder(self, robot: int = 0) -> TrialRecorder:
+        """A recorder of robot ``robot``'s full state, step by step, to render the trial later
+        (``model.render.write_trial_video``): what only a simulation can offer."""
+        from model.render import TrialRecorder
+
+        self._check_open()
+        return TrialRecorder(self.world, robot=robot)
 
     def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
         self.world.set_eyes(mount, accept)
@@ -97,12 +112,19 @@ class SimBackend(Backend):
 
 
 def _noise_keys(seeds: object, n: int) -> np.ndarray:
-    """(n,) uint64 robot noise keys: from one int seed, or n given seeds (non-negative ints)."""
+    """(n,) uint64 robot noise keys from one int seed or n per-robot seeds (non-negative ints).
+
+    One seed s: robot i takes the i-th key of s's stream. Per-robot seeds: robot i takes the
+    first key of its own seed's stream, so a robot with seed s draws the same noise in any batch
+    (and as robot 0 under the single seed s).
+    """
     if seeds is None:
         seeds = 0
     if np.ndim(seeds) == 0:
-        if not isinstance(seeds, int | np.integer) or int(seeds) < 0:
-            raise ValueError(f"seeds must be a non-negative int or (n,) of them, got {seeds!r}")
+        if isinstance(seeds, bool) or not isinstance(seeds, int | np.integer) or seeds < 0:
+            raise ValueError(
+                f"seeds must be a non-negative int or shape ({n},) non-negative ints, got {seeds!r}"
+            )
         return noise.robot_keys(int(seeds), n)
     array = np.asarray(seeds)
     if array.shape != (n,) or array.dtype.kind not in "iu" or (array < 0).any():
@@ -110,4 +132,4 @@ def _noise_keys(seeds: object, n: int) -> np.ndarray:
             f"seeds must be a non-negative int or shape ({n},) non-negative ints, got "
             f"shape {array.shape} dtype {array.dtype}"
         )
-    return array.astype(np.uint64)
+    return np.array([noise.robot_keys(int(seed), 1)[0] for seed in array], dtype=np.uint64)

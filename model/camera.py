@@ -253,7 +253,7 @@ class CameraEyes:
         height: int = DEFAULT_HEIGHT,
         bilinear: bool = False,
     ) -> None:
-        self.config = config or WorldConfig()
+        self.config = WorldConfig() if config is None else config
         if model is None:
             model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
         self.model = copy.deepcopy(model)

@@ -55,7 +55,8 @@ class WorldConfig:
     whisker_length: float = 1.5
     """Whisker length beyond the body surface."""
     whisker_stiffness: float = 2e-4
-    """Whisker hinge spring, newton metres per radian."""
+    """Whisker hinge spring, newton metres per radian at the reference scale of 1 cm a unit (the
+    model scales forces with ``scale``: see model/mjcf.py)."""
     # Open: noise. Uniform, zero mean; amplitudes relative to full scale.
     motor_noise: float = 0.05
     """Added to each wheel command (range [-1, 1]) every control timestep."""
@@ -84,17 +85,28 @@ class WorldConfig:
         )
         for name in positive:
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
                 raise ValueError(f"WorldConfig.{name} must be a positive number, got {value!r}")
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+        if isinstance(self.substeps, bool) or not (
+            isinstance(self.substeps, int) and self.substeps >= 1
+        ):
             raise ValueError(f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0 <= value <= 1):
                 raise ValueError(f"WorldConfig.{name} must be in [0, 1], got {value!r}")
-        if not (isinstance(self.wall_segments, int) and self.wall_segments >= 16):
+        if isinstance(self.wall_segments, bool) or not (
+            isinstance(self.wall_segments, int) and self.wall_segments >= 16
+        ):
             raise ValueError(
                 f"WorldConfig.wall_segments must be an integer >= 16, got {self.wall_segments!r}"
+            )
+        if self.wall_height_max < WALL_HEIGHT_RANGE[0]:
+            raise ValueError(
+                f"WorldConfig.wall_height_max must be >= {WALL_HEIGHT_RANGE[0]:g}, "
+                f"got {self.wall_height_max!r}"
             )
         if self.wheel_base >= 2 * ROBOT_RADIUS:
             raise ValueError(

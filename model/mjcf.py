@@ -53,6 +53,12 @@ _WHISKER_RADIUS = 0.08
 _WHISKER_HEIGHT = 2.0
 _WHEEL_MASS = 0.01
 _WHISKER_MASS = 0.001
+# Physical constants below are for the reference scale (1 unit = 1 cm). At another scale the
+# model is built as its geometric similar: with lengths x k and time unchanged, gravity and
+# forces scale by k and torques, inertias and torsional springs by k^2, so a robot moves the same
+# in arena units at any scale (``_similar``).
+REFERENCE_SCALE = 0.01
+GRAVITY = 9.81
 #: Velocity servo gain of each wheel, newton metres per (radian per second), and its torque
 #: limit. The limit keeps the drive force (0.37 N a wheel) below what friction holds (about
 #: 0.55 N), so a robot pushing against the wall grips instead of slip-stick chattering, and a
@@ -64,6 +70,16 @@ WHEEL_TORQUE_MAX = 0.003
 #: servo stable at the 10 ms physics step. (An implicit integrator with a clamped servo force
 #: lets the wheels over-speed; an unclamped one flips the robot on hard reversals.)
 WHEEL_ARMATURE = 3e-5
+#: Wheels' torsional and rolling friction, metres.
+WHEEL_SPIN_FRICTION = (0.005, 0.0001)
+#: Whisker damping as a fraction of its stiffness, seconds.
+WHISKER_DAMPING_TIME = 0.05
+#: Whisker hinge's added inertia, kg m^2: keeps the light sprung whisker stable at 10 ms steps.
+WHISKER_ARMATURE = 1e-7
+#: Whisker hinge travel either way, radians.
+WHISKER_RANGE = 1.2
+#: MuJoCo's default contact softness width, metres.
+CONTACT_WIDTH = 0.001
 #: Sliding friction between the body or whiskers and the wall: low, so the robot slides along it.
 WALL_FRICTION = 0.2
 
@@ -77,9 +93,16 @@ def wall_offset(wall_height: float, config: WorldConfig) -> float:
     return (wall_height - config.wall_height_max) * config.scale
 
 
+def _similar(value: float, config: WorldConfig, power: int) -> str:
+    """A reference-scale constant of dimension length^power at the config's scale."""
+    return f"{value * (config.scale / REFERENCE_SCALE) ** power:.9g}"
+
+
 def build_mjcf(config: WorldConfig | None = None) -> str:
     """The MJCF text of one robot in its arena (metres; wall at its default height 15)."""
-    c = config or WorldConfig()
+    c = WorldConfig() if config is None else config
+    if not isinstance(c, WorldConfig):
+        raise TypeError(f"config must be a WorldConfig, got {type(c).__name__}")
     s = c.scale
     root = ET.Element("mujoco", model="sagabot")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -89,7 +112,10 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         timestep=f"{c.physics_dt:.9g}",
         integrator="Euler",
         cone="pyramidal",
+        gravity=f"0 0 -{_similar(GRAVITY, c, 1)}",
     )
+    default = ET.SubElement(root, "default")
+    ET.SubElement(default, "geom", solimp=f"0.9 0.95 {_similar(CONTACT_WIDTH, c, 1)} 0.5 2")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(
         visual,
@@ -191,12 +217,13 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         wheel = ET.SubElement(robot, "body", name=f"wheel_{side}",
                               pos=_fmt(0, y * s, c.wheel_radius * s))  # fmt: skip
         ET.SubElement(wheel, "joint", name=f"wheel_{side}", type="hinge", axis="0 1 0",
-                      armature=f"{WHEEL_ARMATURE:.9g}", damping="0")  # fmt: skip
+                      armature=_similar(WHEEL_ARMATURE, c, 2), damping="0")  # fmt: skip
         ET.SubElement(
             wheel, "geom", name=f"wheel_{side}", type="cylinder",
             size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s), zaxis="0 1 0",
             material="part", group=str(GROUP_PARTS), contype=str(_FLOOR_BIT), conaffinity="0",
-            condim="3", friction=f"{c.wheel_friction:.9g} 0.005 0.0001", mass=f"{_WHEEL_MASS}",
+            condim="3", friction=f"{c.wheel_friction:.9g} {_similar(WHEEL_SPIN_FRICTION[0], c, 1)} "
+            f"{_similar(WHEEL_SPIN_FRICTION[1], c, 1)}", mass=f"{_WHEEL_MASS}",
         )  # fmt: skip
 
     for name, phi in WHISKER_ANGLES.items():
@@ -208,8 +235,9 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         )  # fmt: skip
         ET.SubElement(
             whisker, "joint", name=name.lower(), type="hinge", axis="0 0 1",
-            stiffness=f"{c.whisker_stiffness:.9g}", damping=f"{c.whisker_stiffness / 20:.9g}",
-            range="-1.2 1.2", armature="1e-7",
+            stiffness=_similar(c.whisker_stiffness, c, 2),
+            damping=_similar(c.whisker_stiffness * WHISKER_DAMPING_TIME, c, 2),
+            range=_fmt(-WHISKER_RANGE, WHISKER_RANGE), armature=_similar(WHISKER_ARMATURE, c, 2),
         )  # fmt: skip
         tip = _fmt(0, 0, 0, c.whisker_length * s, 0, 0)
         ET.SubElement(
@@ -224,8 +252,8 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
     actuators = ET.SubElement(root, "actuator")
     for side in ("left", "right"):
         ET.SubElement(
-            actuators, "velocity", name=side, joint=f"wheel_{side}", kv=f"{WHEEL_KV:.9g}",
-            forcerange=_fmt(-WHEEL_TORQUE_MAX, WHEEL_TORQUE_MAX),
+            actuators, "velocity", name=side, joint=f"wheel_{side}", kv=_similar(WHEEL_KV, c, 2),
+            forcerange=f"-{_similar(WHEEL_TORQUE_MAX, c, 2)} {_similar(WHEEL_TORQUE_MAX, c, 2)}",
             ctrlrange=_fmt(-c.wheel_speed_max, c.wheel_speed_max),
         )  # fmt: skip
     sensors = ET.SubElement(root, "sensor")

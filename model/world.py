@@ -24,7 +24,11 @@ _DIVERGENCE_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
     int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADCTRL),
 ]
+#: Eye settings of a new world, until set_eyes: radians.
+DEFAULT_MOUNT = np.pi / 4
+DEFAULT_ACCEPT = np.pi / 4
 
 
 class WorldDiverged(RuntimeError):
@@ -68,7 +72,7 @@ class World:
     """
 
     def __init__(self, n: int, *, config: WorldConfig | None = None, nthread: int = 0) -> None:
-        self.config = config or WorldConfig()
+        self.config = WorldConfig() if config is None else config
         self.n = n
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
         m = self.model
@@ -99,7 +103,7 @@ class World:
             [mass * accel, mass * accel, yaw_inertia * spin]
         )
         self.wall_heights = np.full(n, WALL_HEIGHT)
-        self.set_eyes(np.full(n, np.pi / 4), np.full(n, np.pi / 4))
+        self.set_eyes(np.full(n, DEFAULT_MOUNT), np.full(n, DEFAULT_ACCEPT))
         self.keys = noise.robot_keys(0, n)
         self.steps = 0
 
@@ -160,11 +164,6 @@ class World:
         q = self._qpos[:, self._root_q : self._root_q + 7]
         return np.column_stack([q[:, :2] / self.config.scale, quat_to_yaw(q[:, 3:7])])
 
-    def velocities(self) -> np.ndarray:
-        """(N, 3) planar velocity (units per second, world frame) and yaw rate (radians/s)."""
-        v = self._qvel[:, self._root_v : self._root_v + 6]
-        return np.column_stack([v[:, :2] / self.config.scale, v[:, 5]])
-
     def tactile(self) -> np.ndarray:
         """(N, 6) uint8: 1 where a touch sensor feels contact (FB, BB, FRW, BRW, BLW, FLW)."""
         return (self._sensordata[:, self._tactile_adr] > 0).astype(np.uint8)
@@ -187,10 +186,6 @@ class World:
         )
         white = self._white[geomid].reshape(n, 2, eyes.SAMPLES)
         return white.sum(axis=-1) / eyes.SAMPLES
-
-    def centre_distance(self) -> np.ndarray:
-        """(N,) distance of each robot's centre from its arena's centre, arena units."""
-        return np.hypot(*self.poses()[:, :2].T)
 
 
 __all__ = ["World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]

@@ -6,49 +6,28 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 # Headless rendering: the GL backend must be chosen before mujoco is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
+    """The named options the user gave: the library's defaults stand for the rest."""
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+
+
 def _trial(args: argparse.Namespace) -> int:
-    import numpy as np
+    from evolution.trial import demo_trial
 
-    from evolution import handwritten
-    from evolution.trial import near_wall_poses, run_trial, write_trace_csv
-    from hal.sim import SimBackend
-    from model.render import TrialRecorder, plot_trajectory, write_trial_video
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(args.seed)
-    start = near_wall_poses(rng, 1)
-    with SimBackend(1) as robot:
-        robot.set_eyes([handwritten.MOUNT], [handwritten.ACCEPT])
-        robot.reset(start, wall_heights=args.wall_height, seeds=args.seed)
-        recorder = TrialRecorder(robot.world)
-        trace = run_trial(
-            robot,
-            handwritten.braitenberg,
-            args.steps,
-            on_step=lambda t, sensors: recorder.record(photo=sensors.photo[0]),
-        )
-        recorder.record()
-        video = write_trial_video(out / f"trial.{args.format}", recorder, fps=args.fps)
-    plot = plot_trajectory(
-        out / "trajectory.png",
-        trace.poses[:, 0],
-        title=f"hand-written controller, wall height {args.wall_height:g}, "
-        f"E = {trace.score[0]:.1f}",
+    made = demo_trial(
+        args.out, **_given(args, "seed", "steps", "wall_height", "video_format", "fps")
     )
-    csv_path = write_trace_csv(out / "trace.csv", trace)
-    x, y, heading = start[0]
-    print(f"start pose: x={x:.2f} y={y:.2f} heading={heading:.2f} rad (seed {args.seed})")
-    print(f"E = {trace.score[0]:.2f} over {args.steps} timesteps")
-    print(f"video:      {video}")
-    print(f"trajectory: {plot}")
-    print(f"trace:      {csv_path}")
+    x, y, heading = made.start
+    print(f"start pose: x={x:.2f} y={y:.2f} heading={heading:.2f} rad")
+    print(f"E = {made.score:.2f}")
+    print(f"video:      {made.video}")
+    print(f"trajectory: {made.plot}")
+    print(f"trace:      {made.trace}")
     return 0
 
 
@@ -57,7 +36,7 @@ def _model(args: argparse.Namespace) -> int:
     from model.config import WorldConfig
     from model.mjcf import build_mjcf
 
-    path = write_text(args.out, build_mjcf(WorldConfig(scale=args.scale)))
+    path = write_text(args.out, build_mjcf(WorldConfig(**_given(args, "scale"))))
     print(f"model written to {path}; view it with: python -m mujoco.viewer --mjcf {path}")
     return 0
 
@@ -65,9 +44,9 @@ def _model(args: argparse.Namespace) -> int:
 def _bench_world(args: argparse.Namespace) -> int:
     from hal.bench import bench_world
 
-    print(f"robot control timesteps per second (median of {args.rounds} rounds of "
-          f"{args.round_steps} steps each mode, modes interleaved)")  # fmt: skip
-    bench_world(args.n, rounds=args.rounds, round_steps=args.round_steps, report=print)
+    print("robot control timesteps per second: medians, physics-only and full-sensing rounds "
+          "interleaved")  # fmt: skip
+    bench_world(**_given(args, "sizes", "rounds", "round_steps"), report=print)
     return 0
 
 
@@ -76,11 +55,11 @@ def _bench_score(args: argparse.Namespace) -> int:
 
     from evolution.trial import NEAR_WALL_RADII, best_attainable_scores
 
-    scores = best_attainable_scores(args.n, seed=args.seed)
+    scores = best_attainable_scores(**_given(args, "n", "seed"))
     low, high = NEAR_WALL_RADII
     p5, p50, p95 = np.percentile(scores, [5, 50, 95])
-    print(f"best attainable E: pose oracle, {args.n} trials of 100 timesteps, starts at "
-          f"{low:g}-{high:g} from the centre, wall height 15")  # fmt: skip
+    print(f"best attainable E: pose oracle, {scores.size} trials, starts at "
+          f"{low:g}-{high:g} from the centre")  # fmt: skip
     print(f"median {p50:.1f}   5th-95th percentile {p5:.1f}-{p95:.1f}   "
           f"min {scores.min():.1f}   max {scores.max():.1f}")  # fmt: skip
     return 0
@@ -89,9 +68,9 @@ def _bench_score(args: argparse.Namespace) -> int:
 def _bench_eyes(args: argparse.Namespace) -> int:
     from hal.bench import bench_eyes
 
-    result = bench_eyes(args.n, seed=args.seed)
+    result = bench_eyes(**_given(args, "n", "seed"))
     print(f"camera-rendered vs ray-traced photoreceptors: {result.readings} readings "
-          f"({args.n} random robots, wall heights 5-40, random eye settings)")  # fmt: skip
+          "(random robots, wall heights and eye settings)")  # fmt: skip
     print(f"within one level {result.within_one_level:.1%}   exact {result.exact:.1%}   "
           f"largest difference {result.largest_difference}/16")  # fmt: skip
     print(f"time for one reading of all robots: rays {result.rays_seconds * 1e3:.1f} ms, "
@@ -103,6 +82,13 @@ def _positive_float(text: str) -> float:
     value = float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
     return value
 
 
@@ -124,32 +110,36 @@ def build_parser() -> argparse.ArgumentParser:
         "trial", help="run one trial of the hand-written controller and render it"
     )
     trial.add_argument("--out", default="out/trial", help="output folder (default: out/trial)")
-    trial.add_argument("--seed", type=int, default=1, help="start pose and noise seed")
-    trial.add_argument("--steps", type=_positive_int, default=100, help="control timesteps")
-    trial.add_argument("--wall-height", type=_positive_float, default=15.0)
-    trial.add_argument("--format", choices=("webm", "mp4"), default="webm")
-    trial.add_argument("--fps", type=_positive_int, default=10)
+    trial.add_argument("--seed", type=_seed, help="start pose and noise seed (default 1)")
+    trial.add_argument("--steps", type=_positive_int, help="control timesteps (default 100)")
+    trial.add_argument("--wall-height", type=_positive_float, help="default 15")
+    trial.add_argument(
+        "--format", dest="video_format", choices=("webm", "mp4"), help="video (default webm)"
+    )
+    trial.add_argument("--fps", type=_positive_float, help="video frame rate (default 10)")
     trial.set_defaults(run=_trial)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")
-    model.add_argument("--scale", type=_positive_float, default=0.01, help="metres per unit")
+    model.add_argument("--scale", type=_positive_float, help="metres per unit (default 0.01)")
     model.set_defaults(run=_model)
 
     bench = commands.add_parser("bench", help="benchmarks")
     which = bench.add_subparsers(dest="bench", required=True)
     world = which.add_parser("world", help="robot control timesteps per second")
-    world.add_argument("--n", type=_positive_int, nargs="+", default=[1, 64, 480])
-    world.add_argument("--rounds", type=_positive_int, default=7)
-    world.add_argument("--round-steps", type=_positive_int, default=20)
+    world.add_argument(
+        "--n", dest="sizes", type=_positive_int, nargs="+", help="batch sizes (default 1 64 480)"
+    )
+    world.add_argument("--rounds", type=_positive_int, help="timed rounds per mode (default 7)")
+    world.add_argument("--round-steps", type=_positive_int, help="steps a round (default 20)")
     world.set_defaults(run=_bench_world)
     score = which.add_parser("score", help="the best score a trial allows (a pose oracle)")
-    score.add_argument("--n", type=_positive_int, default=480, help="trials")
-    score.add_argument("--seed", type=int, default=0)
+    score.add_argument("--n", type=_positive_int, help="trials (default 480)")
+    score.add_argument("--seed", type=_seed, help="default 0")
     score.set_defaults(run=_bench_score)
     eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
-    eyes.add_argument("--n", type=_positive_int, default=200, help="random robots")
-    eyes.add_argument("--seed", type=int, default=1993)
+    eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
+    eyes.add_argument("--seed", type=_seed, help="default 1993")
     eyes.set_defaults(run=_bench_eyes)
     return parser
 

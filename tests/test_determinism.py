@@ -5,9 +5,9 @@ import numpy as np
 from hal.sim import SimBackend
 
 
-def trajectories(n, nthread, seeds, poses, heights, motors):
+def trajectories(n, nthread, seeds, poses, heights, motors, eyes=None):
     with SimBackend(n, nthread=nthread) as robots:
-        robots.set_eyes(np.full(n, 0.5), np.full(n, 0.8))
+        robots.set_eyes(*(eyes if eyes is not None else (np.full(n, 0.5), np.full(n, 0.8))))
         robots.reset(poses, wall_heights=heights, seeds=seeds)
         out = []
         for command in motors:
@@ -36,10 +36,13 @@ def test_identical_for_any_thread_count():
 
 def test_robot_of_a_batch_moves_as_it_does_alone():
     seeds, poses, heights, motors = scenario(64)
-    batch = trajectories(64, 0, seeds, poses, heights, motors)
+    rng = np.random.default_rng(9)
+    eyes = rng.uniform(0, np.pi, 64), rng.uniform(0.1, 1.5, 64)
+    batch = trajectories(64, 0, seeds, poses, heights, motors, eyes)
     for k in (0, 17, 63):
+        one = slice(k, k + 1)
         alone = trajectories(
-            1, 1, seeds[k : k + 1], poses[k : k + 1], heights[k : k + 1], motors[:, k : k + 1]
+            1, 1, seeds[one], poses[one], heights[one], motors[:, one], (eyes[0][one], eyes[1][one])
         )
         np.testing.assert_array_equal(batch[:, k : k + 1], alone)
 
@@ -53,3 +56,10 @@ def test_different_seeds_give_different_noise():
     assert not np.array_equal(out[:, 0, :3], out[:, 1, :3])
     same = trajectories(2, 1, np.array([1, 1]), poses, heights, motors)
     np.testing.assert_array_equal(same[:, 0], same[:, 1])
+
+
+def test_one_seed_for_the_batch_gives_robot_0_its_own_seed():
+    _, poses, heights, motors = scenario(3)
+    batch = trajectories(3, 1, 7, poses, heights, motors)
+    alone = trajectories(1, 1, [7], poses[:1], heights[:1], motors[:, :1])
+    np.testing.assert_array_equal(batch[:, :1], alone)

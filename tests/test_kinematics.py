@@ -49,7 +49,26 @@ def test_unequal_wheels_drive_an_arc():
     assert speed.mean() == pytest.approx(0.75 * 0.9, rel=0.05)
 
 
-def test_noise_perturbs_but_does_not_bias_straight_driving():
-    noisy = WorldConfig()
-    ends = np.array([run((1.0, 1.0), 10, pose=(-8.0, 0.0, 0.0), config=noisy)[-1]])
-    assert 8.0 < ends[0, 0] + 8.0 < 9.5
+def test_wall_to_centre_at_full_speed_takes_15_to_20_timesteps():
+    poses = run((1.0, 1.0), 25, pose=(-16.0, 0.0, 0.0), config=WorldConfig())
+    arrived = int(np.argmax(poses[:, 0] >= 0.0))
+    assert 15 <= arrived <= 20
+
+
+def test_noise_scatters_robots_driving_the_same_commands():
+    with SimBackend(32) as robots:
+        robots.reset(np.tile([-8.0, 0.0, 0.0], (32, 1)), seeds=np.arange(32))
+        robots.drive(np.ones((32, 2)))
+        for _ in range(10):
+            robots.step()
+        end = robots.pose()
+    assert end[:, 1].std() > 0.01 and end[:, 2].std() > 0.005
+    assert abs(end[:, 1].mean()) < 3 * end[:, 1].std() / np.sqrt(32), "zero-mean: no drift"
+
+
+@pytest.mark.parametrize("scale", [0.002, 0.05, 1.0])
+def test_the_robot_moves_the_same_in_arena_units_at_any_scale(scale):
+    reference = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5))
+    scaled = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5), config=WorldConfig(
+        scale=scale, motor_noise=0.0, motion_noise=0.0))  # fmt: skip
+    np.testing.assert_allclose(scaled, reference, atol=1e-3)

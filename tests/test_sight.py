@@ -65,9 +65,35 @@ def test_centre_facing_wall_sees_floor_below_wall_for_known_cone():
     assert photo.tolist() == [0.25, 0.25]
 
 
-def test_against_the_wall_facing_it_is_black():
-    photo = read_photo((18.0, 0.0, 0.0), 0.0, math.pi / 4, 15.0)
+@pytest.mark.parametrize("x", [17.5, 18.0])
+def test_against_the_wall_facing_it_is_black(x):
+    photo = read_photo((x, 0.0, 0.0), 0.0, math.pi / 4, 15.0)
     assert photo.tolist() == [0.0, 0.0]
+
+
+def test_every_ray_hits_the_arena_and_walls_are_what_looks_black():
+    rng = np.random.default_rng(11)
+    n = 256
+    radius = np.sqrt(rng.uniform(0, 18**2, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    with SimBackend(n) as robots:
+        robots.set_eyes(rng.uniform(0, np.pi, n), rng.uniform(0.1, 1.5, n))
+        robots.reset(
+            np.column_stack([radius * np.cos(angle), radius * np.sin(angle), angle]),
+            wall_heights=rng.uniform(5, 40, n),
+        )
+        world = robots.world
+        origins, directions = world.eye_rays()
+        _, geomid = world.batch.ray(
+            np.repeat(origins, 16, axis=1),
+            directions.reshape(n, 32, 3),
+            geomgroup=[1, 0, 0, 1, 0, 0],
+        )
+        photo = robots.read().photo
+    assert (geomid >= 0).all(), "a closed arena: no ray escapes"
+    names = np.array([world.model.geom(i).name for i in range(world.model.ngeom)])
+    black = np.char.startswith(names[geomid], "wall").reshape(n, 2, 16)
+    np.testing.assert_array_equal(photo, 1 - black.mean(axis=-1))
 
 
 def test_lower_walls_make_the_centre_brighter():
