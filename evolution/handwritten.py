@@ -22,19 +22,29 @@ ACCEPT = 2 * math.pi / 5
 DARK = 0.3
 TURN_GAIN = 4.0
 SPEED_GAIN = 2.0
+#: Slowest (reversing) forward command when the view ahead is darker than DARK.
+REVERSE_MAX = 0.2
+#: Forward command away from a touched bumper.
+BACK_OFF = 0.5
+#: Pose oracle: turn gain (per radian of heading error), the heading error within which it
+#: drives, the distance over which it slows down, and the distance at which it stops.
+ORACLE_TURN_GAIN = 2.0
+ORACLE_AIM = 0.5
+ORACLE_SLOWDOWN = 2.0
+ORACLE_STOP = 0.3
 
 
 def braitenberg(sensors: Sensors) -> np.ndarray:
-    """(N, 2) wheel commands from (N, ...) sensors."""
+    """(N, 2) wheel commands in [-1, 1] from N robots' sensors (eyes at MOUNT, ACCEPT)."""
     left, right = sensors.photo[:, 0], sensors.photo[:, 1]
     brightness = (left + right) / 2
-    forward = np.clip(SPEED_GAIN * (brightness - DARK), -0.2, 1.0)
+    forward = np.clip(SPEED_GAIN * (brightness - DARK), -REVERSE_MAX, 1.0)
     turn = np.clip(TURN_GAIN * (left - right), -1.0, 1.0)
     # Both eyes dark: spin on the spot until the view ahead clears.
     turn = np.where(np.maximum(left, right) < DARK, 1.0, turn)
     bumped_front = sensors.tactile[:, 0] > 0
     bumped_back = sensors.tactile[:, 1] > 0
-    forward = np.where(bumped_front, -0.5, np.where(bumped_back, 0.5, forward))
+    forward = np.where(bumped_front, -BACK_OFF, np.where(bumped_back, BACK_OFF, forward))
     motors = np.column_stack([forward - turn / 2, forward + turn / 2])
     return np.clip(motors, -1.0, 1.0)
 
@@ -49,8 +59,10 @@ def pose_oracle(poses: np.ndarray) -> np.ndarray:
     x, y, heading = poses[:, 0], poses[:, 1], poses[:, 2]
     distance = np.hypot(x, y)
     error = np.angle(np.exp(1j * (np.arctan2(-y, -x) - heading)))
-    turn = np.clip(2.0 * error, -1.0, 1.0)
-    forward = np.where(np.abs(error) < 0.5, np.clip(distance / 2, 0.0, 1.0), 0.0)
+    turn = np.clip(ORACLE_TURN_GAIN * error, -1.0, 1.0)
+    forward = np.where(
+        np.abs(error) < ORACLE_AIM, np.clip(distance / ORACLE_SLOWDOWN, 0.0, 1.0), 0.0
+    )
     scale = np.maximum(1.0, np.abs(forward) + np.abs(turn) / 2)
     motors = np.column_stack([forward - turn / 2, forward + turn / 2]) / scale[:, None]
-    return np.where(distance[:, None] < 0.3, 0.0, motors)
+    return np.where(distance[:, None] < ORACLE_STOP, 0.0, motors)

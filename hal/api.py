@@ -155,6 +155,7 @@ class Backend(abc.ABC):
 
     @property
     def closed(self) -> bool:
+        """Whether close() has stopped the motors and released the backend."""
         return self._closed
 
     def __enter__(self) -> Backend:

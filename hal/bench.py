@@ -18,10 +18,15 @@ DEFAULT_SIZES = (1, 64, 480)
 #: that both see the same machine load.
 ROUND_STEPS = 20
 ROUNDS = 7
+#: Robots start anywhere within this distance of the centre (uniform over the disc), so that
+#: some of them meet the wall during a round.
+BENCH_RADIUS = 16.0
 
 
 @dataclasses.dataclass(frozen=True)
 class WorldBench:
+    """Throughput of one batch size."""
+
     n: int
     physics: float
     """Median robot control timesteps per second, physics only."""
@@ -30,6 +35,7 @@ class WorldBench:
 
     @property
     def ratio(self) -> float:
+        """Full-sensing throughput as a fraction of physics-only throughput."""
         return self.sensing / self.physics
 
 
@@ -47,7 +53,7 @@ def bench_world(
     for n in sizes:
         rng = np.random.default_rng(seed)
         with SimBackend(n, nthread=nthread) as robots:
-            radius = np.sqrt(rng.uniform(0, 16**2, n))
+            radius = np.sqrt(rng.uniform(0, BENCH_RADIUS**2, n))
             angle = rng.uniform(-np.pi, np.pi, n)
             poses = np.column_stack(
                 [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi, n)]
@@ -83,6 +89,7 @@ def bench_world(
 
 
 def format_row(result: WorldBench) -> str:
+    """One line of the benchmark's table."""
     return (
         f"N={result.n:<5d} physics {result.physics:9.0f} steps/s   "
         f"full sensing {result.sensing:9.0f} steps/s   ratio {result.ratio:.2f}"
@@ -91,6 +98,8 @@ def format_row(result: WorldBench) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class EyesBench:
+    """Camera mode against ray mode over the same robots."""
+
     readings: int
     within_one_level: float
     """Fraction of readings where camera and ray mode differ by at most 1/16."""

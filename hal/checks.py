@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# Slack for poses computed in floating point that sit exactly on the limit.
+_ROUNDING = 1e-9
+
 
 def checked_array(
     name: str,
@@ -45,10 +48,11 @@ def checked_array(
 
 
 def checked_poses(name: str, value: object, n: int, max_distance: float) -> np.ndarray:
-    """(n, 3) poses whose centres lie within ``max_distance`` of the arena centre."""
+    """(n, 3) poses (x, y, heading) whose centres lie within ``max_distance`` of the arena
+    centre, arena units, or ValueError naming the first robot outside."""
     poses = checked_array(name, value, (n, 3))
     distance = np.hypot(poses[:, 0], poses[:, 1])
-    outside = distance > max_distance + 1e-9
+    outside = distance > max_distance + _ROUNDING
     if outside.any():
         i = int(np.argmax(outside))
         raise ValueError(

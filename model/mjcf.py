@@ -52,6 +52,11 @@ _WHEEL_HALF_WIDTH = 0.15
 _WHISKER_RADIUS = 0.08
 _WHISKER_HEIGHT = 2.0
 _WHEEL_MASS = 0.01
+_CEILING_HALF_THICKNESS = 0.25
+#: How far beyond the body surface a bumper's touch volume reaches.
+_TOUCH_MARGIN = 0.5
+#: Floor margin around the wall in the top-down camera's view.
+_VIEW_MARGIN = 0.5
 _WHISKER_MASS = 0.001
 # Physical constants below are for the reference scale (1 unit = 1 cm). At another scale the
 # model is built as its geometric similar: with lengths x k and time unchanged, gravity and
@@ -144,7 +149,7 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         world, "geom", name="floor", type="plane", size=_fmt(floor_half, floor_half, 0.01 * s),
         material="white", group=str(GROUP_ARENA), contype="0", conaffinity=str(_FLOOR_BIT),
     )  # fmt: skip
-    view = 2 * (ARENA_RADIUS + _WALL_THICKNESS + 0.5) * s
+    view = 2 * (ARENA_RADIUS + _WALL_THICKNESS + _VIEW_MARGIN) * s
     ET.SubElement(
         world, "camera", name="top", pos=_fmt(0, 0, 3 * c.wall_height_max * s),
         projection="orthographic", fovy=f"{view:.9g}",
@@ -172,9 +177,9 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         )  # fmt: skip
     ET.SubElement(
         arena, "geom", name="ceiling", type="cylinder",
-        size=_fmt((ARENA_RADIUS + _WALL_THICKNESS) * s, 0.25 * s),
-        pos=_fmt(0, 0, (hmax + 0.25) * s), material="white", group=str(GROUP_CEILING),
-        contype="0", conaffinity="0",
+        size=_fmt((ARENA_RADIUS + _WALL_THICKNESS) * s, _CEILING_HALF_THICKNESS * s),
+        pos=_fmt(0, 0, (hmax + _CEILING_HALF_THICKNESS) * s), material="white",
+        group=str(GROUP_CEILING), contype="0", conaffinity="0",
     )  # fmt: skip
 
     robot = ET.SubElement(world, "body", name="robot", pos="0 0 0")
@@ -202,11 +207,13 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
             contype=str(_FLOOR_BIT), conaffinity="0", condim="1", priority="1", mass="0",
         )  # fmt: skip
     for name, a0 in (("FB", 0.0), ("BB", math.pi)):
-        reach = ROBOT_RADIUS * (1 - math.cos(c.bumper_half_arc)) + 0.5
-        xc = (ROBOT_RADIUS + 0.5 - reach / 2) * math.cos(a0)
+        # A box over the body's arc |angle - a0| < half_arc: the chord at R cos(half_arc) out to
+        # a little beyond the surface, where contact points with the wall lie.
+        reach = ROBOT_RADIUS * (1 - math.cos(c.bumper_half_arc)) + _TOUCH_MARGIN
+        xc = (ROBOT_RADIUS + _TOUCH_MARGIN - reach / 2) * math.cos(a0)
         ET.SubElement(
             robot, "site", name=f"{name.lower()}_touch", type="box",
-            size=_fmt(reach / 2 * s, (ROBOT_RADIUS + 0.5) * s, ROBOT_HEIGHT / 2 * s),
+            size=_fmt(reach / 2 * s, (ROBOT_RADIUS + _TOUCH_MARGIN) * s, ROBOT_HEIGHT / 2 * s),
             pos=_fmt(xc * s, 0, zc * s), group="4",
         )  # fmt: skip
     # Eye cameras for the camera-rendered mode; their poses are set per robot at render time.
