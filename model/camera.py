@@ -29,7 +29,7 @@ import numpy as np
 
 from model import eyes
 from model.config import EYE_HEIGHT, ROBOT_RADIUS, WorldConfig
-from model.mjcf import EYE_GROUPS, build_mjcf
+from model.mjcf import EYE_GROUPS, build_mjcf, set_wall_height
 
 if TYPE_CHECKING:
     from model.world import World
@@ -329,7 +329,8 @@ class CameraEyes:
             mujoco.mju_mat2Quat(quat, rotations[0, e].ravel())
             m.cam_quat[cam] = quat
             m.cam_fovy[cam] = fovy
-        # The state holds qpos and mocap_pos: the robot's pose and its arena's wall height.
+        # The state holds the robot's pose; its arena's wall height is a per-simulation field.
+        set_wall_height(m, float(world.wall_heights[i]), self.config)
         world.batch.get_data(i, d)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)

@@ -3,9 +3,10 @@
 The robot: a vertical cylinder on two drive wheels (hinges under velocity actuators) with a
 frictionless castor fore and aft, a front and a back bumper read by ``touch`` sensors over an arc
 of the body, and four sprung whiskers. The arena: a white floor, a black wall of flat panels whose
-inner faces are tangent to the circle of radius 20, and a white ceiling on the wall's top. Wall and
-ceiling hang from one mocap body, so each simulation of a batch sets its own wall height by moving
-that body down (the wall is built ``wall_height_max`` tall and sinks through the floor).
+inner faces are tangent to the circle of radius 20, and a white ceiling on the wall's top. The
+wall panels are built ``wall_height_max`` tall; a wall height h puts their tops, and the ceiling,
+at h by moving them down through the floor (``arena_geom_z``): in a batch these geom positions are
+per-simulation model fields, so each robot has its own wall height.
 
 Geom groups: 0 the floor and wall, 3 the ceiling (what the eyes see); 1 the chassis, 2 the
 wheels, castors and whiskers (the robot, which the eyes never see and the top-down view shows).
@@ -15,6 +16,9 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
 
 from model.config import (
     ARENA_RADIUS,
@@ -93,9 +97,34 @@ def _fmt(*values: float) -> str:
     return " ".join(f"{v:.9g}" for v in values)
 
 
-def wall_offset(wall_height: float, config: WorldConfig) -> float:
-    """z of the arena mocap body, metres, that puts the wall's top at ``wall_height`` units."""
-    return (wall_height - config.wall_height_max) * config.scale
+def arena_geom_z(wall_height: np.ndarray | float, config: WorldConfig) -> tuple[object, object]:
+    """z of the wall panels' centres and of the ceiling's centre, metres, for wall heights in
+    arena units (any shape; the results have that shape)."""
+    h = np.asarray(wall_height, dtype=np.float64)
+    wall = (h - config.wall_height_max / 2) * config.scale
+    ceiling = (h + _CEILING_HALF_THICKNESS) * config.scale
+    return wall, ceiling
+
+
+def arena_geom_ids(model: mujoco.MjModel) -> tuple[np.ndarray, int]:
+    """Ids of the wall panels and of the ceiling."""
+    walls = np.array([model.geom(f"wall{k}").id for k in range(_count_walls(model))])
+    return walls, model.geom("ceiling").id
+
+
+def _count_walls(model: mujoco.MjModel) -> int:
+    count = 0
+    while mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"wall{count}") >= 0:
+        count += 1
+    return count
+
+
+def set_wall_height(model: mujoco.MjModel, wall_height: float, config: WorldConfig) -> None:
+    """Move one MjModel's wall and ceiling to ``wall_height`` (for rendering one robot)."""
+    walls, ceiling = arena_geom_ids(model)
+    wall_z, ceiling_z = arena_geom_z(wall_height, config)
+    model.geom_pos[walls, 2] = wall_z
+    model.geom_pos[ceiling, 2] = ceiling_z
 
 
 def _similar(value: float, config: WorldConfig, power: int) -> str:
@@ -155,13 +184,8 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         projection="orthographic", fovy=f"{view:.9g}",
     )  # fmt: skip
 
-    arena = ET.SubElement(
-        world,
-        "body",
-        name="arena",
-        mocap="true",
-        pos=_fmt(0, 0, wall_offset(WALL_HEIGHT, c)),
-    )
+    arena = ET.SubElement(world, "body", name="arena")
+    wall_z, ceiling_z = arena_geom_z(WALL_HEIGHT, c)
     n = c.wall_segments
     hmax = c.wall_height_max
     half_len = (ARENA_RADIUS + _WALL_THICKNESS) * math.tan(math.pi / n)
@@ -171,14 +195,14 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
         ET.SubElement(
             arena, "geom", name=f"wall{k}", type="box",
             size=_fmt(_WALL_THICKNESS / 2 * s, half_len * s, hmax / 2 * s),
-            pos=_fmt(rc * math.cos(phi) * s, rc * math.sin(phi) * s, hmax / 2 * s),
+            pos=_fmt(rc * math.cos(phi) * s, rc * math.sin(phi) * s, float(wall_z)),
             euler=_fmt(0, 0, phi), material="black", group=str(GROUP_ARENA),
             contype="0", conaffinity=str(_WALL_BIT), friction=f"{WALL_FRICTION}",
         )  # fmt: skip
     ET.SubElement(
         arena, "geom", name="ceiling", type="cylinder",
         size=_fmt((ARENA_RADIUS + _WALL_THICKNESS) * s, _CEILING_HALF_THICKNESS * s),
-        pos=_fmt(0, 0, (hmax + _CEILING_HALF_THICKNESS) * s), material="white",
+        pos=_fmt(0, 0, float(ceiling_z)), material="white",
         group=str(GROUP_CEILING), contype="0", conaffinity="0",
     )  # fmt: skip
 

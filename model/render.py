@@ -44,7 +44,7 @@ from matplotlib.patches import Circle  # noqa: E402
 from model import eyes  # noqa: E402
 from model.atomic import atomic_path  # noqa: E402
 from model.config import ARENA_RADIUS, ROBOT_RADIUS  # noqa: E402
-from model.mjcf import GROUP_CEILING  # noqa: E402
+from model.mjcf import GROUP_CEILING, set_wall_height  # noqa: E402
 
 if TYPE_CHECKING:
     from model.world import World
@@ -201,8 +201,8 @@ class TrialRecorder:
     """Records one robot of a :class:`World` at each control timestep, to render it afterwards.
 
     Call :meth:`record` after :meth:`World.reset` and after each :meth:`World.step`. Each record
-    keeps the robot's simulation positions (qpos, and the arena's mocap pose, which carries the
-    wall height), its pose and its photoreceptor values.
+    keeps the robot's simulation positions (qpos), its arena's wall height, its pose and its
+    photoreceptor values.
 
     Args:
       world: the batch of robots.
@@ -216,17 +216,16 @@ class TrialRecorder:
             raise ValueError(f"robot must be in [0, {world.n}), got {robot}")
         self.world = world
         self.robot = int(robot)
-        self.model: mujoco.MjModel = world.model
+        # A private copy: rendering sets its wall height, and the world's model stays as it is.
+        self.model: mujoco.MjModel = copy.copy(world.model)
+        self.config = world.config
         self.scale = float(world.config.scale)
         self.control_dt = float(world.config.control_dt)
         # Live views into the batch's state: a record copies one row, whatever N is.
         self._qpos = world.batch.bind("qpos")
-        self._mocap_pos = world.batch.bind("mocap_pos")
-        self._mocap_quat = world.batch.bind("mocap_quat")
         self._records: dict[str, list[np.ndarray]] = {
             "qpos": [],
-            "mocap_pos": [],
-            "mocap_quat": [],
+            "wall_height": [],
             "poses": [],
             "photo": [],
             "steps": [],
@@ -261,8 +260,7 @@ class TrialRecorder:
                 )
         r = self._records
         r["qpos"].append(np.array(self._qpos[self.robot]))
-        r["mocap_pos"].append(np.array(self._mocap_pos[self.robot]))
-        r["mocap_quat"].append(np.array(self._mocap_quat[self.robot]))
+        r["wall_height"].append(np.asarray(self.world.wall_heights[self.robot]))
         r["poses"].append(np.array(self.world.poses()[self.robot], dtype=np.float64))
         r["photo"].append(values.copy())
         r["steps"].append(np.asarray(self.world.steps))
@@ -287,14 +285,9 @@ class TrialRecorder:
         return self._stack("qpos", (self.model.nq,))
 
     @property
-    def mocap_pos(self) -> np.ndarray:
-        """(T, nmocap, 3) the mocap bodies' positions (the arena's z sets the wall height), m."""
-        return self._stack("mocap_pos", (self.model.nmocap, 3))
-
-    @property
-    def mocap_quat(self) -> np.ndarray:
-        """(T, nmocap, 4) the mocap bodies' orientations."""
-        return self._stack("mocap_quat", (self.model.nmocap, 4))
+    def wall_heights(self) -> np.ndarray:
+        """(T,) the arena's wall height at each record, arena units."""
+        return self._stack("wall_height", ())
 
     @property
     def times(self) -> np.ndarray:
@@ -306,15 +299,15 @@ class TrialRecorder:
     ) -> None:
         """Put record ``index``'s positions into ``data`` and compute what rendering needs.
 
-        ``model`` defaults to the world's; a copy of it (say with a bigger offscreen buffer) works
-        as well.
+        ``model`` defaults to the recorder's own copy of the world's model; another copy (say
+        with a bigger offscreen buffer) works as well. Its wall is moved to the record's height.
         """
         r = self._records
+        model = self.model if model is None else model
+        set_wall_height(model, float(r["wall_height"][index]), self.config)
         data.qpos[:] = r["qpos"][index]
         data.qvel[:] = 0.0
-        data.mocap_pos[:] = r["mocap_pos"][index]
-        data.mocap_quat[:] = r["mocap_quat"][index]
-        mujoco.mj_forward(model or self.model, data)
+        mujoco.mj_forward(model, data)
 
 
 class TrialRenderer:
@@ -338,7 +331,7 @@ class TrialRenderer:
         self.inset = bool(inset)
         model = recorder.model
         if size > model.vis.global_.offwidth or size > model.vis.global_.offheight:
-            # A private copy with a bigger offscreen buffer: the world's model stays as it is.
+            # A copy with a bigger offscreen buffer: the recorder's model stays as it is.
             model = copy.copy(model)
             model.vis.global_.offwidth = max(size, model.vis.global_.offwidth)
             model.vis.global_.offheight = max(size, model.vis.global_.offheight)

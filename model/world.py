@@ -15,7 +15,7 @@ from mujoco.batch import Batch
 
 from model import eyes, noise
 from model.config import WALL_HEIGHT, WorldConfig
-from model.mjcf import EYE_GROUPS, TACTILE_NAMES, build_mjcf, wall_offset
+from model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_mjcf
 
 _NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
 # MuJoCo resets a simulation whose state turns non-finite and only counts a warning: a robot
@@ -81,7 +81,16 @@ class World:
         self._qvel = self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
         self._xfrc = self.batch.bind("xfrc_applied")
-        self._mocap = self.batch.bind("mocap_pos")
+        # Wall heights are per-simulation model fields: the panels' and ceiling's z, and the
+        # arena body's bounding volumes (which follow its geoms, all moved by the same amount).
+        self._walls, self._ceiling = arena_geom_ids(m)
+        self._geom_pos = self.batch.expand("geom_pos")
+        arena = m.body("arena").id
+        self._arena_bvh = slice(
+            int(m.body_bvhadr[arena]), int(m.body_bvhadr[arena] + m.body_bvhnum[arena])
+        )
+        self._bvh = self.batch.expand("bvh_aabb")
+        self._compiled_wall_z = float(m.geom_pos[self._walls[0], 2])
         self._sensordata = self.batch.bind("sensordata")
         self._robot = m.body("robot").id
         root = m.joint("root")
@@ -123,9 +132,12 @@ class World:
         self._qpos[:] = q
         self._qvel[:] = 0.0
         self.stop()
-        self._mocap[:, 0, :2] = 0.0
-        self._mocap[:, 0, 2] = wall_offset(np.asarray(wall_heights, dtype=np.float64), self.config)
         self.wall_heights = np.asarray(wall_heights, dtype=np.float64).copy()
+        wall_z, ceiling_z = arena_geom_z(self.wall_heights, self.config)
+        self._geom_pos[:, self._walls, 2] = wall_z[:, None]
+        self._geom_pos[:, self._ceiling, 2] = ceiling_z
+        shift = wall_z - self._compiled_wall_z
+        self._bvh[:, self._arena_bvh, 2] = self.model.bvh_aabb[self._arena_bvh, 2] + shift[:, None]
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
         self.steps = 0
         self.batch.forward()

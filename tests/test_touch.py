@@ -1,6 +1,7 @@
 """Bumpers and whiskers read from MuJoCo contacts."""
 
 import numpy as np
+import pytest
 
 from hal.api import TACTILE_ORDER
 from hal.sim import SimBackend
@@ -9,10 +10,10 @@ from model.config import WorldConfig
 FB, BB, FRW, BRW, BLW, FLW = range(6)
 
 
-def drive_log(pose, motors, steps):
+def drive_log(pose, motors, steps, wall_height=15.0):
     """The tactile reading after each of ``steps`` steps under constant ``motors``."""
     with SimBackend(1, config=WorldConfig(motor_noise=0.0, motion_noise=0.0)) as robot:
-        robot.reset([pose])
+        robot.reset([pose], wall_heights=wall_height)
         robot.drive([motors])
         log = []
         for _ in range(steps):
@@ -30,8 +31,9 @@ def test_order_is_the_papers():
     assert TACTILE_ORDER == ("FB", "BB", "FRW", "BRW", "BLW", "FLW")
 
 
-def test_driving_forward_into_the_wall_sets_front_bumper_and_front_whiskers():
-    log = drive_log((10.0, 0.0, 0.0), (1.0, 1.0), 20)
+@pytest.mark.parametrize("wall_height", [5.0, 15.0, 40.0])
+def test_driving_forward_into_the_wall_sets_front_bumper_and_front_whiskers(wall_height):
+    log = drive_log((10.0, 0.0, 0.0), (1.0, 1.0), 20, wall_height)
     assert log[-1].tolist() == [1, 0, 1, 0, 0, 1]
 
 
