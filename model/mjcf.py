@@ -185,6 +185,9 @@ def build_mjcf(config: WorldConfig | None = None) -> str:
     )  # fmt: skip
 
     arena = ET.SubElement(world, "body", name="arena")
+    # The body's bounding volumes live in its inertial frame: pin that frame to the body's own,
+    # so that moving every arena geom by dz moves the bounding volumes by dz along z too.
+    ET.SubElement(arena, "inertial", pos="0 0 0", mass="1", diaginertia="1 1 1")
     wall_z, ceiling_z = arena_geom_z(WALL_HEIGHT, c)
     n = c.wall_segments
     hmax = c.wall_height_max

@@ -91,6 +91,12 @@ class World:
         )
         self._bvh = self.batch.expand("bvh_aabb")
         self._compiled_wall_z = float(m.geom_pos[self._walls[0], 2])
+        if not (
+            np.allclose(m.body_ipos[arena], 0) and np.allclose(m.body_iquat[arena], [1, 0, 0, 0])
+        ):
+            raise RuntimeError(
+                "the arena body's inertial frame must be its own (see model/mjcf.py)"
+            )
         self._sensordata = self.batch.bind("sensordata")
         self._robot = m.body("robot").id
         root = m.joint("root")

@@ -56,9 +56,10 @@ def test_spinning_at_the_centre_touches_nothing():
     assert not log.any()
 
 
-def test_wall_stops_the_robot_without_bounce_or_tunnelling():
+@pytest.mark.parametrize("wall_height", [5.0, 15.0, 40.0])
+def test_wall_stops_the_robot_without_bounce_or_tunnelling(wall_height):
     with SimBackend(1) as robot:
-        robot.reset([(10.0, 0.0, 0.0)])
+        robot.reset([(10.0, 0.0, 0.0)], wall_heights=wall_height)
         robot.drive([(1.0, 1.0)])
         distances = []
         for _ in range(30):
