@@ -70,9 +70,10 @@ def test_camera_mode_reads_as_ray_mode_at_the_centre():
     np.testing.assert_array_equal(readings[0], readings[1])
 
 
-def test_a_diverging_simulation_is_a_fault_not_a_silent_reset():
+def test_a_diverging_simulation_is_a_fault_not_a_silent_reset(tmp_path, monkeypatch):
     from hal.api import HalFault
 
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working dir
     with SimBackend(3) as robots:
         robots.reset(np.zeros((3, 3)))
         robots.world.batch.bind("qvel")[1] = 1e30  # what a numerical blow-up looks like
