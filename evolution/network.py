@@ -1,0 +1,205 @@
+"""The paper's controller networks, and a population of them stepped together.
+
+Units pass activity in [0, 1] along links; every link has a weight and a propagation delay in
+network time-slices. A unit has two channels:
+
+- excitatory output = a compressive function (tanh) of the sum of its delayed, weighted
+  excitatory inputs (plus its sensor value, for an input unit), plus zero-mean uniform noise,
+  clipped to [0, 1]; disabled for the slice (0) if its inhibitory input exceeds the veto
+  threshold (by default: any inhibitory input at all);
+- inhibitory output = a step function of the same excitatory sum, unaffected by inhibition.
+
+A link is excitatory (it carries its source's excitatory output) or inhibitory (it carries the
+source's inhibitory output). Units 0-5 are the tactile inputs in the paper's order, 6-7 the left
+and right photoreceptors, 8-11 the outputs (left wheel = unit 8 - unit 9, right wheel = unit 10 -
+unit 11), 12 onward the hidden units. Input units may receive links too.
+
+:class:`NetworkBatch` steps N differently sized networks at once (N = population x trials): links
+are padded to the longest network and masked, so one time-slice is a handful of numpy calls for
+all N, with no Python loop over networks. Noise is counter-based per robot (``model.noise``), so a
+network behaves the same in any batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from model import noise
+
+N_TACTILE = 6
+N_PHOTO = 2
+N_INPUTS = N_TACTILE + N_PHOTO
+N_OUTPUTS = 4
+#: Index of the first output unit and of the first hidden unit.
+FIRST_OUTPUT = N_INPUTS
+FIRST_HIDDEN = N_INPUTS + N_OUTPUTS
+EXCITATORY = 0
+INHIBITORY = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkParams:
+    """The constants every unit and link shares (the paper fixed them; none is evolved)."""
+
+    excitatory_weight: float = 1.0
+    """Attenuation of an excitatory link."""
+    inhibitory_weight: float = 1.0
+    """Attenuation of an inhibitory link."""
+    delay: int = 1
+    """Propagation delay of every link, in time-slices (>= 1: a loop needs a delay to be a
+    dynamical system rather than an equation)."""
+    noise: float = 0.05
+    """Half-width of the uniform noise added to each excitatory output."""
+    veto_threshold: float = 0.0
+    """Inhibitory input above this vetoes the excitatory output (the paper: any)."""
+    inhibit_threshold: float = 0.5
+    """The inhibitory output is 1 when the excitatory sum exceeds this, else 0."""
+    slices_per_step: int = 4
+    """Network time-slices per control timestep of the robot."""
+
+    def __post_init__(self) -> None:
+        for name in ("excitatory_weight", "inhibitory_weight", "noise", "inhibit_threshold"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+                raise ValueError(f"NetworkParams.{name} must be a number >= 0, got {value!r}")
+        if isinstance(self.veto_threshold, bool) or not isinstance(
+            self.veto_threshold, int | float
+        ):
+            raise ValueError(
+                f"NetworkParams.veto_threshold must be a number, got {self.veto_threshold!r}"
+            )
+        for name in ("delay", "slices_per_step"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"NetworkParams.{name} must be an integer >= 1, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Network:
+    """One controller: its hidden units and its links.
+
+    Attributes:
+      n_hidden: number of hidden units (unit ids FIRST_HIDDEN ...).
+      links: (L, 3) int64 rows (source, target, kind), kind EXCITATORY or INHIBITORY.
+    """
+
+    n_hidden: int
+    links: np.ndarray
+
+    def __post_init__(self) -> None:
+        links = np.asarray(self.links, dtype=np.int64).reshape(-1, 3)
+        object.__setattr__(self, "links", links)
+        if self.n_hidden < 0:
+            raise ValueError(f"n_hidden must be >= 0, got {self.n_hidden}")
+        if links.size and (links[:, :2].min() < 0 or links[:, :2].max() >= self.n_units):
+            raise ValueError(f"links must join units 0..{self.n_units - 1}")
+        if links.size and not np.isin(links[:, 2], (EXCITATORY, INHIBITORY)).all():
+            raise ValueError("link kinds must be EXCITATORY (0) or INHIBITORY (1)")
+
+    @property
+    def n_units(self) -> int:
+        return FIRST_HIDDEN + self.n_hidden
+
+    def to_json(self) -> dict[str, object]:
+        """Plain data: ``{"n_hidden": int, "links": [[source, target, kind], ...]}``."""
+        return {"n_hidden": int(self.n_hidden), "links": self.links.tolist()}
+
+    @classmethod
+    def from_json(cls, data: dict[str, object]) -> Network:
+        return cls(n_hidden=int(data["n_hidden"]), links=np.array(data["links"], dtype=np.int64))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Network):
+            return NotImplemented
+        return self.n_hidden == other.n_hidden and np.array_equal(self.links, other.links)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def motors_from_outputs(outputs: np.ndarray) -> np.ndarray:
+    """(N, 2) wheel commands in [-1, 1] from (N, 4) output activities: pairs differenced."""
+    return np.column_stack([outputs[:, 0] - outputs[:, 1], outputs[:, 2] - outputs[:, 3]])
+
+
+class NetworkBatch:
+    """N networks stepped together, one robot each.
+
+    Args:
+      networks: N networks (the same object may repeat: one per trial of an individual).
+      keys: (N,) uint64 noise keys, one per robot (``model.noise.robot_keys``).
+      params: the shared constants.
+    """
+
+    def __init__(
+        self,
+        networks: Sequence[Network],
+        keys: np.ndarray,
+        params: NetworkParams | None = None,
+    ) -> None:
+        self.params = NetworkParams() if params is None else params
+        self.n = len(networks)
+        keys = np.asarray(keys, dtype=np.uint64)
+        if keys.shape != (self.n,):
+            raise ValueError(f"keys must have shape ({self.n},), got {keys.shape}")
+        self.keys = keys
+        self.n_units = np.array([net.n_units for net in networks], dtype=np.int64)
+        self.width = int(self.n_units.max()) if self.n else FIRST_HIDDEN
+        n_links = np.array([len(net.links) for net in networks], dtype=np.int64)
+        width_links = max(1, int(n_links.max()) if self.n else 1)
+        links = np.zeros((self.n, width_links, 3), dtype=np.int64)
+        mask = np.zeros((self.n, width_links), dtype=bool)
+        for i, net in enumerate(networks):  # once per generation, not per time-slice
+            links[i, : len(net.links)] = net.links
+            mask[i, : len(net.links)] = True
+        p = self.params
+        kind = links[:, :, 2]
+        self._source = links[:, :, 0]
+        self._excitatory = np.where(mask & (kind == EXCITATORY), p.excitatory_weight, 0.0)
+        self._inhibitory = np.where(mask & (kind == INHIBITORY), p.inhibitory_weight, 0.0)
+        # Flat target index n * width + target, for one bincount over the whole batch.
+        self._target = (np.arange(self.n)[:, None] * self.width + links[:, :, 1]).ravel()
+        self._rows = np.arange(self.n)[:, None]
+        self._real_units = np.arange(self.width)[None, :] < self.n_units[:, None]
+        self._history = p.delay + 1
+        self.reset()
+
+    def reset(self) -> None:
+        """Silence every unit (no activity in flight) and restart the noise counter."""
+        self._excite = np.zeros((self._history, self.n, self.width))
+        self._inhibit = np.zeros((self._history, self.n, self.width))
+        self.slice = 0
+
+    @property
+    def activity(self) -> np.ndarray:
+        """(N, width) every unit's excitatory output at the last time-slice (padding: 0)."""
+        return self._excite[(self.slice - 1) % self._history]
+
+    def step(self, tactile: np.ndarray, photo: np.ndarray) -> np.ndarray:
+        """Run one control timestep's time-slices on (N, 6) tactile and (N, 2) photo inputs;
+        return (N, 2) wheel commands in [-1, 1]."""
+        inputs = np.concatenate([tactile, photo], axis=1).astype(np.float64)
+        for _ in range(self.params.slices_per_step):
+            self.tick(inputs)
+        return motors_from_outputs(self.activity[:, FIRST_OUTPUT:FIRST_HIDDEN])
+
+    def tick(self, inputs: np.ndarray) -> np.ndarray:
+        """Run one time-slice with (N, 8) input-unit drives; return the (N, width) activity."""
+        p = self.params
+        size = self.n * self.width
+        past = (self.slice - p.delay) % self._history
+        excite_in = self._excite[past][self._rows, self._source] * self._excitatory
+        inhibit_in = self._inhibit[past][self._rows, self._source] * self._inhibitory
+        total = np.bincount(self._target, excite_in.ravel(), size).reshape(self.n, self.width)
+        veto = np.bincount(self._target, inhibit_in.ravel(), size).reshape(self.n, self.width)
+        total[:, :N_INPUTS] += inputs
+        jitter = p.noise * noise.uniform(self.keys, self.slice, self.width)
+        excite = np.clip(np.tanh(total) + jitter, 0.0, 1.0)
+        excite[(veto > p.veto_threshold) | ~self._real_units] = 0.0
+        now = self.slice % self._history
+        self._excite[now] = excite
+        self._inhibit[now] = (total > p.inhibit_threshold) & self._real_units
+        self.slice += 1
+        return excite
