@@ -11,10 +11,11 @@ the population is split into batches or workers.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from evolution.fitness import step_scores
 from evolution.genotype import Genotype, decode
 from evolution.network import NetworkBatch, NetworkParams
 from evolution.trial import near_wall_poses, run_trial
@@ -37,6 +38,19 @@ class TrialConditions:
     steps: int = STEPS
     wall_height: float | None = WALL_HEIGHT
     wall_range: tuple[float, float] = WALL_HEIGHT_RANGE
+
+    def __post_init__(self) -> None:
+        for name in ("trials", "steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        low, high = WALL_HEIGHT_RANGE
+        heights = list(self.wall_range) + ([] if self.wall_height is None else [self.wall_height])
+        if not all(low <= h <= high for h in heights) or self.wall_range[0] > self.wall_range[1]:
+            raise ValueError(
+                f"wall heights must lie in [{low:g}, {high:g}] (wall_range low <= high), got "
+                f"wall_height {self.wall_height!r}, wall_range {self.wall_range!r}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +91,8 @@ def evaluate(
     steps: int = STEPS,
     params: NetworkParams | None = None,
     backend: Backend | None = None,
+    score_kwargs: dict[str, object] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
     """(P, T) trial scores E of P genotypes under their draws.
 
@@ -86,6 +102,8 @@ def evaluate(
       steps: control timesteps per trial.
       params: the network constants.
       backend: N = P x T robots to run on (made, and closed, here if None).
+      score_kwargs: options of ``fitness.step_scores`` (s, normalised).
+      progress: called as progress(t, steps) before each timestep.
     """
     p, t = draws.wall_heights.shape
     if len(genotypes) != p:
@@ -104,11 +122,17 @@ def evaluate(
         robots.reset(
             draws.poses.reshape(n, 3), wall_heights=draws.wall_heights.reshape(n), seeds=seeds
         )
-        trace = run_trial(robots, lambda s: nets.step(s.tactile, s.photo), steps)
+        trace = run_trial(
+            robots,
+            lambda s: nets.step(s.tactile, s.photo),
+            steps,
+            on_step=None if progress is None else lambda step, _s: progress(step, steps),
+        )
     finally:
         if backend is None:
             robots.close()
-    return trace.score.reshape(p, t)
+    distance = np.hypot(trace.poses[1:, :, 0], trace.poses[1:, :, 1])
+    return step_scores(distance, **(score_kwargs or {})).sum(axis=0).reshape(p, t)
 
 
 def fitness(scores: np.ndarray) -> np.ndarray:

@@ -12,9 +12,10 @@ junk). A codon is one of
   units 0-7 are the inputs, 8-11 the outputs, 12 onward hidden units, so a chromosome with
   12 + h markers has h hidden units (fewer than 12 markers: the remaining fixed units exist, with
   no outgoing links);
-- 0-191, a *link* from the current unit: bit 0 the kind (0 excitatory, 1 inhibitory), the next
-  bits an offset in [-8, 7], target = (unit + offset) mod (number of units). Addresses are
-  relative, so a run of unit genes moved by an unequal crossover keeps its wiring;
+- 0-191, a *link* from the current unit: bits 0-1 the kind (inhibitory when both are set, so a
+  quarter of the links: one inhibitory input vetoes a unit outright, so they are the stronger
+  kind), the bits above an offset in [-8, 7], target = (unit + offset) mod (number of units).
+  Addresses are relative, so a run of unit genes moved by an unequal crossover keeps its wiring;
 - 192-223, or any codon before the first marker: junk, neutral.
 
 Every bit string of any length decodes to a well-formed network: every address is valid by
@@ -37,11 +38,13 @@ CODON_BITS = 8
 MARKER_MIN = 224
 JUNK_MIN = 192
 OFFSET_SPAN = 16
+KIND_BITS = 2
 #: Generation 0: about 1000 network bits, one or two hidden units, and this share of the codons
-#: junk rather than links (about four links a unit).
+#: junk rather than links: about 17 links in all. Denser random networks veto and saturate their
+#: outputs, and evolution found nothing to select among them (see the README).
 INITIAL_BITS = 1000
 INITIAL_HIDDEN = (1, 2)
-INITIAL_JUNK = 0.55
+INITIAL_JUNK = 0.85
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,8 +138,9 @@ def decode_network(bits: np.ndarray) -> Network:
     n_units = max(FIRST_HIDDEN, int(marker.sum()))
     link = (c < JUNK_MIN) & (unit >= 0)
     source = unit[link]
-    offset = (c[link] >> 1) % OFFSET_SPAN - OFFSET_SPAN // 2
-    links = np.column_stack([source, (source + offset) % n_units, c[link] & 1])
+    offset = (c[link] >> KIND_BITS) % OFFSET_SPAN - OFFSET_SPAN // 2
+    inhibitory = (c[link] & 3) == 3
+    links = np.column_stack([source, (source + offset) % n_units, inhibitory])
     return Network(n_hidden=n_units - FIRST_HIDDEN, links=links)
 
 

@@ -44,8 +44,9 @@ INHIBITORY = 1
 class NetworkParams:
     """The constants every unit and link shares (the paper fixed them; none is evolved)."""
 
-    excitatory_weight: float = 1.0
-    """Attenuation of an excitatory link."""
+    excitatory_weight: float = 2.0
+    """Gain of an excitatory link. Above 1 so that a short chain from a photoreceptor (whose
+    levels sit around 0.25) can drive a wheel near full speed: with 1, evolved robots crawled."""
     inhibitory_weight: float = 1.0
     """Attenuation of an inhibitory link."""
     delay: int = 1

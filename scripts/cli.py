@@ -31,6 +31,54 @@ def _trial(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evolve(args: argparse.Namespace) -> int:
+    import tomllib
+
+    from evolution.config import load_config
+    from evolution.run import Experiment
+
+    if args.resume:
+        if args.config or args.set or args.out:
+            raise ValueError("--resume takes the run directory alone: its configuration is fixed")
+        experiment = Experiment(args.resume)
+        print(f"resuming {args.resume} at generation {experiment.generation}")
+    else:
+        overrides = {}
+        for item in args.set:
+            key, sep, text = item.partition("=")
+            if not sep:
+                raise ValueError(f"--set takes table.key=value, got {item!r}")
+            try:
+                overrides[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+            except tomllib.TOMLDecodeError:
+                overrides[key.strip()] = text  # a bare word, such as varying
+        for key, value in (
+            ("run.generations", args.generations),
+            ("run.populations", args.populations),
+            ("run.seed", args.seed),
+        ):
+            if value is not None:
+                overrides[key] = value  # fmt: skip
+        out = args.out or "runs/evolve"
+        experiment = Experiment(out, load_config(args.config, overrides))
+        print(f"run directory: {out}")
+    try:
+        experiment.run()
+    except KeyboardInterrupt:
+        print(
+            f"interrupted; the checkpoint holds generation {experiment.generation}: resume with "
+            f"sagabot evolve --resume {experiment.directory}",
+            file=sys.stderr,
+        )
+        return 130
+    best = experiment.best
+    if best is not None:
+        where = experiment.directory / "best.json"
+        print(f"best fitness {best['fitness']:.2f} (population {best['population']}, "
+              f"generation {best['generation']}): {where}")  # fmt: skip
+    return 0
+
+
 def _model(args: argparse.Namespace) -> int:
     from model.atomic import write_text
     from model.config import WorldConfig
@@ -119,6 +167,19 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--fps", type=_positive_float, help="video frame rate (default 10)")
     trial.set_defaults(run=_trial)
 
+    evolve = commands.add_parser("evolve", help="evolve controllers with SAGA into a run directory")
+    evolve.add_argument("--config", help="TOML configuration (default: the paper's values)")
+    evolve.add_argument("--out", help="run directory to create (default: runs/evolve)")
+    evolve.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    evolve.add_argument("--generations", type=_positive_int, help="overrides run.generations")
+    evolve.add_argument("--populations", type=_positive_int, help="overrides run.populations")
+    evolve.add_argument("--seed", type=_seed, help="overrides run.seed")
+    evolve.add_argument(
+        "--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
+        help="override any configuration key, e.g. --set saga.population=30",
+    )  # fmt: skip
+    evolve.set_defaults(run=_evolve)
+
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")
     model.add_argument("--scale", type=_positive_float, help="metres per unit (default 0.01)")
@@ -148,7 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, OSError) as error:
+    except (ValueError, OSError, RuntimeError) as error:
         print(f"sagabot {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

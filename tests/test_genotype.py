@@ -54,7 +54,7 @@ def test_generation_zero_has_about_1000_bits_and_one_or_two_hidden_units():
     assert hidden == {1, 2}
     assert {len(g) for g in genotypes} == {1000}
     links = [len(decode_network(g.network).links) for g in genotypes]
-    assert 20 < np.mean(links) < 120
+    assert 8 < np.mean(links) < 40
 
 
 def test_junk_before_the_first_marker_is_neutral():
@@ -71,7 +71,10 @@ def test_link_targets_are_relative_so_moved_unit_genes_keep_their_wiring():
     def gene(*link_codons):
         return [240, *link_codons]
 
-    genes = [gene() for _ in range(12)] + [gene(2 * 3, 2 * 12 + 1), gene(2 * 9)]
+    def link(offset, inhibitory=False):
+        return (offset + 8) << 2 | (3 if inhibitory else 0)
+
+    genes = [gene() for _ in range(12)] + [gene(link(-5), link(4, True)), gene(link(1))]
     swapped = genes[:12] + [genes[13], genes[12]]
 
     def offsets(gene_list):

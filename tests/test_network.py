@@ -13,7 +13,7 @@ from evolution.network import (
     NetworkParams,
 )
 
-QUIET = NetworkParams(noise=0.0)
+QUIET = NetworkParams(noise=0.0, excitatory_weight=1.0)
 PHOTO_LEFT = 6
 HIDDEN = FIRST_HIDDEN
 
@@ -78,7 +78,7 @@ def test_noise_is_zero_mean_and_bounded():
 
 @pytest.mark.parametrize("delay", [1, 2, 5])
 def test_delays_delay_by_exactly_their_value(delay):
-    params = NetworkParams(noise=0.0, delay=delay)
+    params = NetworkParams(noise=0.0, delay=delay, excitatory_weight=1.0)
     net = Network(1, [(PHOTO_LEFT, HIDDEN, EXCITATORY)])
     trace = run(net, drive(1.0), 12, params)[:, HIDDEN]
     assert (trace[:delay] == 0).all()

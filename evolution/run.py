@@ -1,0 +1,288 @@
+"""Running an experiment: P populations evolved side by side, into a run directory.
+
+The run directory, readable without sagabot::
+
+    config.toml             the resolved configuration
+    generations.csv         one row per population and generation: fitness, lengths, sizes
+    populations/pK/gNNN.json  population K's generation NNN: every genotype, its trial scores
+    best.json               the best individual so far (its genotype, eyes, network, scores)
+    fitness.png, lengths.png  best and mean fitness, genotype lengths, per population
+    checkpoint.json         everything --resume needs to continue bit-identically
+
+Every file is written atomically; the checkpoint after every generation. Each population has its
+own generator, spawned from ``run.seed``; all populations' individuals are evaluated as one batch,
+which changes no score (each robot's noise is its own).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
+from evolution.evaluate import TrialDraws, draw_trials, evaluate, fitness
+from evolution.genotype import Genotype, decode, random_genotype
+from evolution.saga import GenerationStats, generation_stats, next_generation
+from model.atomic import write_text
+
+CHECKPOINT = "checkpoint.json"
+CHECKPOINT_VERSION = 1
+STATS_COLUMNS = ("population",) + tuple(f.name for f in dataclasses.fields(GenerationStats))
+
+
+class RunError(RuntimeError):
+    """A run directory cannot be used as asked; nothing in it was changed."""
+
+
+@dataclasses.dataclass
+class PopulationState:
+    """One population between generations."""
+
+    generation: int
+    genotypes: list[Genotype]
+    rng: np.random.Generator
+    history: list[GenerationStats]
+
+
+def _config_hash(config: ExperimentConfig) -> str:
+    text = json.dumps(config_to_dict(config), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def start_states(config: ExperimentConfig) -> list[PopulationState]:
+    """Generation 0 of every population, each from its own generator."""
+    seeds = np.random.SeedSequence(config.run.seed).spawn(config.run.populations)
+    states = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        genotypes = [
+            random_genotype(rng, bits=config.genotype.initial_bits)
+            for _ in range(config.saga.population)
+        ]
+        states.append(PopulationState(0, genotypes, rng, []))
+    return states
+
+
+class Experiment:
+    """An experiment in its run directory: start it fresh or resume it, then run generations.
+
+    Args:
+      directory: the run directory.
+      config: the configuration of a fresh run; None to resume the one in ``directory``.
+      report: where progress lines go (default: stdout).
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        config: ExperimentConfig | None = None,
+        *,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        self.directory = Path(directory)
+        self.report = report or (lambda line: print(line, flush=True))
+        if config is None:
+            self.config, self.states = self._load()
+        else:
+            if (self.directory / CHECKPOINT).exists():
+                raise RunError(
+                    f"{self.directory} already holds a run; resume it with --resume "
+                    f"{self.directory}, or choose another directory"
+                )
+            self.config = config
+            self.states = start_states(config)
+            self.directory.mkdir(parents=True, exist_ok=True)
+            write_text(self.directory / "config.toml", to_toml(config))
+            self._write_checkpoint()
+        self.best: dict[str, object] | None = self._read_best()
+
+    # Loading and saving.
+    def _load(self) -> tuple[ExperimentConfig, list[PopulationState]]:
+        path = self.directory / CHECKPOINT
+        if not path.is_file():
+            raise RunError(f"no checkpoint in {self.directory}: nothing to resume")
+        try:
+            data = json.loads(path.read_text())
+            if data.get("version") != CHECKPOINT_VERSION:
+                raise RunError(
+                    f"{path} is checkpoint version {data.get('version')!r}; this sagabot reads "
+                    f"version {CHECKPOINT_VERSION}"
+                )
+            config = config_from_dict(data["config"])
+            if data["config_hash"] != _config_hash(config):
+                raise RunError(f"{path} is corrupt: its configuration does not match its hash")
+            states = []
+            for item in data["populations"]:
+                rng = np.random.default_rng()
+                rng.bit_generator.state = item["rng"]
+                states.append(
+                    PopulationState(
+                        generation=int(item["generation"]),
+                        genotypes=[Genotype.from_json(g) for g in item["genotypes"]],
+                        rng=rng,
+                        history=[GenerationStats(**h) for h in item["history"]],
+                    )
+                )
+        except RunError:
+            raise
+        except (ValueError, KeyError, TypeError) as error:
+            raise RunError(f"{path} is corrupt or not a sagabot checkpoint: {error}") from error
+        if len(states) != config.run.populations or any(
+            len(s.genotypes) != config.saga.population for s in states
+        ):
+            raise RunError(f"{path} does not match its configuration's population sizes")
+        on_disk = self.directory / "config.toml"
+        if on_disk.is_file() and on_disk.read_text() != to_toml(config):
+            raise RunError(
+                f"{on_disk} differs from the configuration in {path}: the run directory was "
+                "edited; restore config.toml or start a new run"
+            )
+        return config, states
+
+    def _write_checkpoint(self) -> None:
+        data = {
+            "version": CHECKPOINT_VERSION,
+            "config": config_to_dict(self.config),
+            "config_hash": _config_hash(self.config),
+            "populations": [
+                {
+                    "generation": s.generation,
+                    "genotypes": [g.to_json() for g in s.genotypes],
+                    "rng": s.rng.bit_generator.state,
+                    "history": [dataclasses.asdict(h) for h in s.history],
+                }
+                for s in self.states
+            ],
+        }
+        write_text(self.directory / CHECKPOINT, json.dumps(data))
+
+    def _read_best(self) -> dict[str, object] | None:
+        path = self.directory / "best.json"
+        return json.loads(path.read_text()) if path.is_file() else None
+
+    @property
+    def generation(self) -> int:
+        return min(s.generation for s in self.states)
+
+    @property
+    def done(self) -> bool:
+        return self.generation >= self.config.run.generations
+
+    # Running.
+    def run(self, generations: int | None = None) -> None:
+        """Run until the configured number of generations (or ``generations`` more)."""
+        stop = self.config.run.generations
+        if generations is not None:
+            stop = min(stop, self.generation + generations)
+        while self.generation < stop:
+            self.step()
+
+    def step(self) -> None:
+        """Evaluate the current generation of every population, record it, breed the next."""
+        start = time.perf_counter()
+        c = self.config
+        draws = [draw_trials(s.rng, len(s.genotypes), c.trials) for s in self.states]
+        everyone = [g for s in self.states for g in s.genotypes]
+        scores = evaluate(
+            everyone,
+            _concatenate(draws),
+            steps=c.trials.steps,
+            params=c.network,
+            score_kwargs={"s": c.fitness.s, "normalised": c.fitness.normalised},
+            progress=self._progress,
+        )
+        p = c.saga.population
+        lines = []
+        for k, state in enumerate(self.states):
+            own = scores[k * p : (k + 1) * p]
+            fit = fitness(own)
+            stats = generation_stats(state.generation, state.genotypes, fit)
+            state.history.append(stats)
+            self._write_generation(k, state, own, fit)
+            self._consider_best(k, state, own, fit)
+            lines.append(f"p{k} best {stats.best:6.2f} mean {stats.mean:6.2f}")
+            state.genotypes = next_generation(state.genotypes, fit, state.rng, c.saga)
+            state.generation += 1
+        self._write_tables()
+        self._write_checkpoint()
+        seconds = time.perf_counter() - start
+        self._clear_progress()
+        self.report(
+            f"generation {self.generation:3d}/{c.run.generations}  " + "  |  ".join(lines)
+            + f"  ({seconds:.1f} s)"
+        )  # fmt: skip
+
+    def _progress(self, t: int, steps: int) -> None:
+        if sys.stderr.isatty():
+            done = (t + 1) * 30 // steps
+            sys.stderr.write(f"\r  [{'#' * done}{'.' * (30 - done)}] timestep {t + 1}/{steps}")
+            sys.stderr.flush()
+
+    def _clear_progress(self) -> None:
+        if sys.stderr.isatty():
+            sys.stderr.write("\r" + " " * 60 + "\r")
+
+    def _write_generation(
+        self, k: int, state: PopulationState, scores: np.ndarray, fit: np.ndarray
+    ) -> None:
+        individuals = [
+            {"fitness": float(f), "scores": s.tolist(), "length": len(g), **g.to_json()}
+            for g, s, f in zip(state.genotypes, scores, fit, strict=True)
+        ]
+        path = self.directory / "populations" / f"p{k}" / f"g{state.generation:03d}.json"
+        write_text(path, json.dumps({"population": k, "generation": state.generation,
+                                     "individuals": individuals}))  # fmt: skip
+
+    def _consider_best(
+        self, k: int, state: PopulationState, scores: np.ndarray, fit: np.ndarray
+    ) -> None:
+        i = int(np.argmax(fit))
+        if self.best is not None and float(fit[i]) <= float(self.best["fitness"]):
+            return
+        genotype = state.genotypes[i]
+        eyes, network = decode(genotype)
+        self.best = {
+            "population": k,
+            "generation": state.generation,
+            "fitness": float(fit[i]),
+            "scores": scores[i].tolist(),
+            "genotype": genotype.to_json(),
+            "eyes": dataclasses.asdict(eyes),
+            "network": network.to_json(),
+        }
+        write_text(self.directory / "best.json", json.dumps(self.best, indent=1))
+
+    def _write_tables(self) -> None:
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(STATS_COLUMNS)
+        for k, state in enumerate(self.states):
+            for h in state.history:
+                writer.writerow([k, *(_csv_value(v) for v in dataclasses.astuple(h))])
+        write_text(self.directory / "generations.csv", out.getvalue())
+        from evolution.plots import plot_fitness, plot_lengths
+
+        histories = [s.history for s in self.states]
+        plot_fitness(self.directory / "fitness.png", histories)
+        plot_lengths(self.directory / "lengths.png", histories)
+
+
+def _csv_value(value: object) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def _concatenate(draws: list[TrialDraws]) -> TrialDraws:
+    return TrialDraws(
+        poses=np.concatenate([d.poses for d in draws]),
+        wall_heights=np.concatenate([d.wall_heights for d in draws]),
+        seeds=np.concatenate([d.seeds for d in draws]),
+    )

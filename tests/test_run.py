@@ -1,0 +1,134 @@
+"""`sagabot evolve`: configuration checks, the run directory, checkpoints and --resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
+from evolution.run import Experiment, RunError
+from scripts.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = [
+    "--set", "saga.population=6", "--set", "trials.trials=2", "--set", "trials.steps=15",
+]  # fmt: skip
+
+
+def small_config(**overrides):
+    base = {"saga.population": 6, "trials.trials": 2, "trials.steps": 15, "run.generations": 4}
+    return load_config(None, base | overrides)
+
+
+def test_the_shipped_configs_are_the_defaults_and_the_varying_variant():
+    assert load_config(ROOT / "configs/fixed_height.toml") == ExperimentConfig()
+    varying = load_config(ROOT / "configs/varying_height.toml")
+    assert varying.trials.wall_height is None and varying.trials.wall_range == (5.0, 40.0)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"saga.populaton": 3}, "unknown key saga.populaton"),
+        ({"sagas.population": 3}, r"unknown table \[sagas\]"),
+        ({"saga.population": "x"}, "saga.population must be an integer"),
+        ({"trials.wall_height": "tall"}, 'trials.wall_height must be a number or "varying"'),
+        ({"fitness.normalised": 1}, "fitness.normalised must be true or false"),
+        ({"trials.wall_range": [5]}, "trials.wall_range must be an array of two numbers"),
+        ({"saga.elite": 60}, r"\[saga\] elite must be in \[0, population\)"),
+        ({"trials.wall_height": 80.0}, r"\[trials\] wall heights must lie in \[5, 40\]"),
+    ],
+)
+def test_bad_keys_and_values_are_named(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, overrides)
+
+
+def test_resolved_config_round_trips_through_toml(tmp_path):
+    config = load_config(None, {"trials.wall_height": "varying", "run.seed": 7})
+    path = tmp_path / "c.toml"
+    path.write_text(to_toml(config))
+    assert load_config(path) == config
+
+
+def test_run_directory_holds_what_a_person_needs(tmp_path):
+    experiment = Experiment(tmp_path / "run", small_config(), report=lambda line: None)
+    experiment.run()
+    run = tmp_path / "run"
+    for name in ("config.toml", "generations.csv", "best.json", "fitness.png", "lengths.png"):
+        assert (run / name).is_file(), name
+    rows = (run / "generations.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 and rows[0].startswith("population,generation,best,mean,worst")
+    generation = json.loads((run / "populations/p0/g003.json").read_text())
+    assert len(generation["individuals"]) == 6
+    assert set(generation["individuals"][0]) >= {"fitness", "scores", "eyes", "network"}
+    best = json.loads((run / "best.json").read_text())
+    assert {"genotype", "eyes", "network", "fitness", "scores"} <= set(best)
+
+
+def test_an_existing_run_is_never_overwritten(tmp_path):
+    Experiment(tmp_path, small_config(), report=lambda line: None)
+    before = (tmp_path / "checkpoint.json").read_bytes()
+    with pytest.raises(RunError, match="already holds a run"):
+        Experiment(tmp_path, small_config(**{"run.seed": 2}))
+    assert (tmp_path / "checkpoint.json").read_bytes() == before
+
+
+def test_a_corrupt_or_mismatched_checkpoint_is_refused_and_left_alone(tmp_path):
+    Experiment(tmp_path, small_config(), report=lambda line: None).run(1)
+    checkpoint = tmp_path / "checkpoint.json"
+    good = checkpoint.read_text()
+    checkpoint.write_text(good[: len(good) // 2])
+    with pytest.raises(RunError, match="corrupt"):
+        Experiment(tmp_path)
+    assert checkpoint.read_text() == good[: len(good) // 2]
+    data = json.loads(good)
+    data["config"]["run"]["seed"] = 99  # edited without its hash
+    checkpoint.write_text(json.dumps(data))
+    with pytest.raises(RunError, match="does not match its hash"):
+        Experiment(tmp_path)
+    checkpoint.write_text(good)
+    (tmp_path / "config.toml").write_text("[run]\nseed = 5\n")
+    with pytest.raises(RunError, match=r"config\.toml differs"):
+        Experiment(tmp_path)
+
+
+def run_files(directory):
+    names = ["generations.csv", "best.json"] + [
+        str(p.relative_to(directory)) for p in sorted(directory.glob("populations/p*/g*.json"))
+    ]
+    return {name: (directory / name).read_bytes() for name in names} | {
+        "final": json.dumps(json.loads((directory / "checkpoint.json").read_text())["populations"])
+    }
+
+
+def test_resume_after_sigkill_ends_bit_identical(tmp_path):
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    args = ["evolve", "--generations", "6", "--populations", "2", *SMALL]
+    assert main([*args, "--out", str(whole)]) == 0
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "scripts.cli", *args, "--out", str(killed)],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (killed / "populations/p1/g002.json").exists():
+        assert time.monotonic() < deadline and process.poll() is None, "the run never got going"
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    done = json.loads((killed / "checkpoint.json").read_text())["populations"][0]["generation"]
+    assert done < 6, "killed before the end"
+    assert main(["evolve", "--resume", str(killed)]) == 0
+    assert run_files(killed) == run_files(whole)
+
+
+def test_resume_refuses_other_options(tmp_path, capsys):
+    Experiment(tmp_path, small_config(), report=lambda line: None)
+    assert main(["evolve", "--resume", str(tmp_path), "--set", "saga.population=4"]) == 2
+    assert "--resume takes the run directory alone" in capsys.readouterr().err
