@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 # Headless rendering: the GL backend must be chosen before mujoco is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -76,6 +77,24 @@ def _evolve(args: argparse.Namespace) -> int:
         where = experiment.directory / "best.json"
         print(f"best fitness {best['fitness']:.2f} (population {best['population']}, "
               f"generation {best['generation']}): {where}")  # fmt: skip
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from evolution.evaluate import TrialConditions
+    from evolution.replay import replay
+
+    conditions = TrialConditions(
+        wall_height=None if args.wall_height == "varying" else float(args.wall_height or 15.0)
+    )
+    out = args.out or (f"{args.source}/replay" if Path(args.source).is_dir() else "out/replay")
+    made = replay(args.source, out, **_given(args, "trials", "seed"), conditions=conditions)
+    for k, score in enumerate(made.scores):
+        print(f"trial {k}: E = {score:.2f}")
+    print(f"fitness (worst trial) {made.scores.min():.2f}")
+    print(f"video:      {made.video}")
+    print(f"trajectory: {made.trajectory}")
+    print(f"activity:   {made.activity}")
     return 0
 
 
@@ -179,6 +198,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="override any configuration key, e.g. --set saga.population=30",
     )  # fmt: skip
     evolve.set_defaults(run=_evolve)
+
+    again = commands.add_parser("replay", help="re-run an evolved controller on fresh trials")
+    again.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
+    again.add_argument("--out", help="output folder (default: SOURCE/replay or out/replay)")
+    again.add_argument("--trials", type=_positive_int, help="fresh trials (default 4)")
+    again.add_argument("--seed", type=_seed, help="trial seed (default 0)")
+    again.add_argument("--wall-height", help='a height, or "varying" (default 15)')
+    again.set_defaults(run=_replay)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")

@@ -1,0 +1,53 @@
+"""`sagabot replay`: an evolved controller on fresh trials, as evaluation would score it."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from evolution.evaluate import TrialConditions, draw_trials, evaluate
+from evolution.genotype import random_genotype
+from evolution.replay import load_genotype, replay
+from scripts.cli import main
+
+
+@pytest.fixture
+def genotype_file(tmp_path):
+    genotype = random_genotype(np.random.default_rng(5))
+    path = tmp_path / "genotype.json"
+    path.write_text(json.dumps(genotype.to_json()))
+    return genotype, path
+
+
+def test_replay_scores_as_evaluation_does_and_writes_its_figures(genotype_file, tmp_path):
+    genotype, path = genotype_file
+    conditions = TrialConditions(trials=2, steps=20)
+    made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
+    draws = draw_trials(np.random.default_rng(3), 1, conditions)
+    np.testing.assert_allclose(made.scores, evaluate([genotype], draws, steps=20)[0])
+    for figure in (made.trajectory, made.activity):
+        assert cv2.imread(str(figure)) is not None
+    capture = cv2.VideoCapture(str(made.video))
+    assert capture.read()[0]
+    capture.release()
+
+
+def test_replay_reads_a_run_directory(tmp_path, capsys):
+    run = tmp_path / "run"
+    small = ["--set", "saga.population=4", "--set", "trials.trials=2", "--set", "trials.steps=5"]
+    assert main(["evolve", "--out", str(run), "--generations", "1", *small]) == 0
+    genotype, _ = load_genotype(run)
+    assert genotype == load_genotype(run / "best.json")[0]
+    assert main(["replay", str(run), "--trials", "1"]) == 0
+    assert "fitness (worst trial)" in capsys.readouterr().out
+    assert (run / "replay" / "activity.png").is_file()
+
+
+def test_replay_refuses_what_holds_no_genotype(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"hello": 1}')
+    with pytest.raises(ValueError, match="holds no genotype"):
+        load_genotype(bad)
+    with pytest.raises(ValueError, match="neither a run directory"):
+        load_genotype(tmp_path / "missing")
