@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
-from evolution.evaluate import TrialDraws, draw_trials, evaluate, fitness
+from evolution.evaluate import TrialDraws, draw_trials, fitness
+from evolution.executor import Executor, LocalExecutor
 from evolution.genotype import Genotype, decode, random_genotype
 from evolution.saga import GenerationStats, generation_stats, next_generation
 from model.atomic import write_text
@@ -79,6 +80,7 @@ class Experiment:
       directory: the run directory.
       config: the configuration of a fresh run; None to resume the one in ``directory``.
       report: where progress lines go (default: stdout).
+      executor: what evaluates (default: this process); scores do not depend on it.
     """
 
     def __init__(
@@ -87,8 +89,10 @@ class Experiment:
         config: ExperimentConfig | None = None,
         *,
         report: Callable[[str], None] | None = None,
+        executor: Executor | None = None,
     ) -> None:
         self.directory = Path(directory)
+        self.executor = executor or LocalExecutor()
         self.report = report or (lambda line: print(line, flush=True))
         if config is None:
             self.config, self.states = self._load()
@@ -192,7 +196,7 @@ class Experiment:
         c = self.config
         draws = [draw_trials(s.rng, len(s.genotypes), c.trials) for s in self.states]
         everyone = [g for s in self.states for g in s.genotypes]
-        scores = evaluate(
+        scores = self.executor.evaluate(
             everyone,
             _concatenate(draws),
             steps=c.trials.steps,

@@ -36,12 +36,14 @@ def _evolve(args: argparse.Namespace) -> int:
     import tomllib
 
     from evolution.config import load_config
+    from evolution.executor import LocalExecutor
     from evolution.run import Experiment
 
+    executor = LocalExecutor(args.workers)
     if args.resume:
         if args.config or args.set or args.out:
             raise ValueError("--resume takes the run directory alone: its configuration is fixed")
-        experiment = Experiment(args.resume)
+        experiment = Experiment(args.resume, executor=executor)
         print(f"resuming {args.resume} at generation {experiment.generation}")
     else:
         overrides = {}
@@ -61,17 +63,19 @@ def _evolve(args: argparse.Namespace) -> int:
             if value is not None:
                 overrides[key] = value  # fmt: skip
         out = args.out or "runs/evolve"
-        experiment = Experiment(out, load_config(args.config, overrides))
+        experiment = Experiment(out, load_config(args.config, overrides), executor=executor)
         print(f"run directory: {out}")
     try:
         experiment.run()
     except KeyboardInterrupt:
+        executor.close()
         print(
             f"interrupted; the checkpoint holds generation {experiment.generation}: resume with "
             f"sagabot evolve --resume {experiment.directory}",
             file=sys.stderr,
         )
         return 130
+    executor.close()
     best = experiment.best
     if best is not None:
         where = experiment.directory / "best.json"
@@ -152,7 +156,7 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _seed(text: str) -> int:
+def _non_negative(text: str) -> int:
     value = int(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
@@ -177,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
         "trial", help="run one trial of the hand-written controller and render it"
     )
     trial.add_argument("--out", default="out/trial", help="output folder (default: out/trial)")
-    trial.add_argument("--seed", type=_seed, help="start pose and noise seed (default 1)")
+    trial.add_argument("--seed", type=_non_negative, help="start pose and noise seed (default 1)")
     trial.add_argument("--steps", type=_positive_int, help="control timesteps (default 100)")
     trial.add_argument("--wall-height", type=_positive_float, help="default 15")
     trial.add_argument(
@@ -192,7 +196,11 @@ def build_parser() -> argparse.ArgumentParser:
     evolve.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
     evolve.add_argument("--generations", type=_positive_int, help="overrides run.generations")
     evolve.add_argument("--populations", type=_positive_int, help="overrides run.populations")
-    evolve.add_argument("--seed", type=_seed, help="overrides run.seed")
+    evolve.add_argument("--seed", type=_non_negative, help="overrides run.seed")
+    evolve.add_argument(
+        "--workers", type=_non_negative, default=1,
+        help="evaluation processes (default 1: one on the simulator's threads; 0: one per CPU)",
+    )  # fmt: skip
     evolve.add_argument(
         "--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
         help="override any configuration key, e.g. --set saga.population=30",
@@ -203,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
     again.add_argument("--out", help="output folder (default: SOURCE/replay or out/replay)")
     again.add_argument("--trials", type=_positive_int, help="fresh trials (default 4)")
-    again.add_argument("--seed", type=_seed, help="trial seed (default 0)")
+    again.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
     again.add_argument("--wall-height", help='a height, or "varying" (default 15)')
     again.set_defaults(run=_replay)
 
@@ -223,11 +231,11 @@ def build_parser() -> argparse.ArgumentParser:
     world.set_defaults(run=_bench_world)
     score = which.add_parser("score", help="the best score a trial allows (a pose oracle)")
     score.add_argument("--n", type=_positive_int, help="trials (default 480)")
-    score.add_argument("--seed", type=_seed, help="default 0")
+    score.add_argument("--seed", type=_non_negative, help="default 0")
     score.set_defaults(run=_bench_score)
     eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
     eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
-    eyes.add_argument("--seed", type=_seed, help="default 1993")
+    eyes.add_argument("--seed", type=_non_negative, help="default 1993")
     eyes.set_defaults(run=_bench_eyes)
     return parser
 

@@ -1,0 +1,121 @@
+"""Where evaluation runs: in this process, or split across a local process pool.
+
+Evaluation is the only heavy part of a generation. An executor takes the genotypes and their
+trial draws and returns the (P, T) scores; since every robot's noise is its own and the draws
+are made before the split, the scores are identical whatever the executor or worker count
+(tests/test_executor.py). Workers are sent only genotypes (as JSON-able data) and draws; each
+builds its own world.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import itertools
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+
+from evolution.evaluate import TrialDraws, evaluate
+from evolution.genotype import Genotype
+from evolution.network import NetworkParams
+
+
+def _evaluate_chunk(
+    genotypes: list[dict[str, str]],
+    draws: TrialDraws,
+    steps: int,
+    params: NetworkParams,
+    score_kwargs: dict[str, object],
+    nthread: int,
+) -> np.ndarray:
+    """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
+    from hal.sim import SimBackend
+
+    individuals = [Genotype.from_json(g) for g in genotypes]
+    with SimBackend(len(individuals) * draws.seeds.shape[1], nthread=nthread) as robots:
+        return evaluate(
+            individuals, draws, steps=steps, params=params, backend=robots,
+            score_kwargs=score_kwargs,
+        )  # fmt: skip
+
+
+class Executor(Protocol):
+    """What evaluates a generation: ``evaluate`` as :meth:`LocalExecutor.evaluate`."""
+
+    def evaluate(
+        self,
+        genotypes: Sequence[Genotype],
+        draws: TrialDraws,
+        *,
+        steps: int,
+        params: NetworkParams,
+        score_kwargs: dict[str, object],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> np.ndarray: ...
+
+    def close(self) -> None: ...
+
+
+class LocalExecutor:
+    """Evaluation here (``workers`` = 1: one batch on the simulator's thread pool) or in a pool
+    of ``workers`` processes, each stepping its share of the population on one thread.
+
+    Args:
+      workers: processes; 0 means one per CPU.
+    """
+
+    def __init__(self, workers: int = 1) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+            raise ValueError(f"workers must be an integer >= 0 (0: one per CPU), got {workers!r}")
+        self.workers = workers or os.cpu_count() or 1
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+    def evaluate(
+        self,
+        genotypes: Sequence[Genotype],
+        draws: TrialDraws,
+        *,
+        steps: int,
+        params: NetworkParams,
+        score_kwargs: dict[str, object],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> np.ndarray:
+        """(P, T) scores of the genotypes under their draws."""
+        if self.workers == 1:
+            return evaluate(
+                genotypes, draws, steps=steps, params=params, score_kwargs=score_kwargs,
+                progress=progress,
+            )  # fmt: skip
+        if self._pool is None:
+            # forkserver: the workers start clean, without this process's MuJoCo threads.
+            context = multiprocessing.get_context("forkserver")
+            self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context)
+        bounds = np.linspace(0, len(genotypes), self.workers + 1).round().astype(int)
+        futures = [
+            self._pool.submit(
+                _evaluate_chunk,
+                [g.to_json() for g in genotypes[start:stop]],
+                draws.chunk(start, stop),
+                steps,
+                params,
+                score_kwargs,
+                1,
+            )
+            for start, stop in itertools.pairwise(bounds)
+            if stop > start
+        ]
+        return np.concatenate([f.result() for f in futures])
