@@ -22,6 +22,9 @@ from evolution.evaluate import TrialDraws, evaluate
 from evolution.genotype import Genotype
 from evolution.network import NetworkParams
 
+# A worker process keeps its worlds, one per batch size, from call to call.
+_WORLDS: dict[int, object] = {}
+
 
 def _evaluate_chunk(
     genotypes: list[dict[str, str]],
@@ -35,11 +38,13 @@ def _evaluate_chunk(
     from hal.sim import SimBackend
 
     individuals = [Genotype.from_json(g) for g in genotypes]
-    with SimBackend(len(individuals) * draws.seeds.shape[1], nthread=nthread) as robots:
-        return evaluate(
-            individuals, draws, steps=steps, params=params, backend=robots,
-            score_kwargs=score_kwargs,
-        )  # fmt: skip
+    n = len(individuals) * draws.seeds.shape[1]
+    if n not in _WORLDS:
+        _WORLDS[n] = SimBackend(n, nthread=nthread)
+    return evaluate(
+        individuals, draws, steps=steps, params=params, backend=_WORLDS[n],
+        score_kwargs=score_kwargs,
+    )  # fmt: skip
 
 
 class Executor(Protocol):
@@ -119,3 +124,75 @@ class LocalExecutor:
             if stop > start
         ]
         return np.concatenate([f.result() for f in futures])
+
+
+#: Individuals per Ray task: 15 x 8 trials = 120 robots, about a second of work, far above
+#: Ray's per-task overhead of about a millisecond.
+RAY_CHUNK = 15
+
+
+class RayExecutor:
+    """Evaluation on a Ray cluster: the population in chunks of ``chunk`` individuals, each on
+    an actor that built its world once. Only genotypes (as bit strings), trial draws and
+    scores cross the wire.
+
+    Args:
+      address: a running cluster's address (``ray start --head`` prints it); None starts a
+        local one.
+      chunk: individuals per task.
+    """
+
+    def __init__(self, address: str | None = None, *, chunk: int = RAY_CHUNK) -> None:
+        try:
+            import ray
+        except ImportError as error:
+            raise RuntimeError("--executor ray needs Ray: pip install 'sagabot[ray]'") from error
+        if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+            raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
+        self._ray = ray
+        self.chunk = chunk
+        self._owns_connection = not ray.is_initialized()
+        if self._owns_connection:
+            ray.init(address=address, include_dashboard=False, logging_level="ERROR")
+        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        worker = ray.remote(num_cpus=1)(_RayWorker)
+        self._actors = [worker.remote() for _ in range(cpus)]
+
+    def evaluate(
+        self,
+        genotypes: Sequence[Genotype],
+        draws: TrialDraws,
+        *,
+        steps: int,
+        params: NetworkParams,
+        score_kwargs: dict[str, object],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> np.ndarray:
+        """(P, T) scores of the genotypes under their draws."""
+        del progress  # the work happens elsewhere
+        starts = range(0, len(genotypes), self.chunk)
+        futures = [
+            self._actors[i % len(self._actors)].evaluate.remote(
+                [g.to_json() for g in genotypes[start : start + self.chunk]],
+                draws.chunk(start, start + self.chunk),
+                steps,
+                params,
+                score_kwargs,
+            )
+            for i, start in enumerate(starts)
+        ]
+        return np.concatenate(self._ray.get(futures))
+
+    def close(self) -> None:
+        for actor in self._actors:
+            self._ray.kill(actor)
+        self._actors = []
+        if self._owns_connection and self._ray.is_initialized():
+            self._ray.shutdown()
+
+
+class _RayWorker:
+    """A Ray actor: evaluates chunks on worlds it keeps."""
+
+    def evaluate(self, *args: object) -> np.ndarray:
+        return _evaluate_chunk(*args, nthread=1)

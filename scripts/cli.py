@@ -39,7 +39,14 @@ def _evolve(args: argparse.Namespace) -> int:
     from evolution.executor import LocalExecutor
     from evolution.run import Experiment
 
-    executor = LocalExecutor(args.workers)
+    if args.executor == "ray":
+        from evolution.executor import RayExecutor
+
+        executor = RayExecutor(args.address)
+    elif args.address:
+        raise ValueError("--address needs --executor ray")
+    else:
+        executor = LocalExecutor(args.workers)
     if args.resume:
         if args.config or args.set or args.out:
             raise ValueError("--resume takes the run directory alone: its configuration is fixed")
@@ -201,6 +208,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=_non_negative, default=1,
         help="evaluation processes (default 1: one on the simulator's threads; 0: one per CPU)",
     )  # fmt: skip
+    evolve.add_argument(
+        "--executor", choices=("local", "ray"), default="local",
+        help="where evaluation runs (default: local processes)",
+    )  # fmt: skip
+    evolve.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
     evolve.add_argument(
         "--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
         help="override any configuration key, e.g. --set saga.population=30",
