@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 
@@ -68,3 +69,57 @@ def bench_crossover(
         "reference_ms": reference_ms,
         "reference_token_bits": reference_token_bits,
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluationBench:
+    """Evaluation of one generation against the physics alone, on the same batch."""
+
+    robots: int
+    physics_seconds: float
+    evaluation_seconds: float
+
+    @property
+    def ratio(self) -> float:
+        """Evaluation throughput as a fraction of physics-only throughput."""
+        return self.physics_seconds / self.evaluation_seconds
+
+
+def bench_evaluation(
+    population: int = 60, *, rounds: int = 5, seed: int = 0, steps: int = 100
+) -> EvaluationBench:
+    """Median seconds of one generation's evaluation (sensing, networks, physics, scores) and of
+    the same batch's physics alone under random motors, rounds interleaved."""
+    from evolution.evaluate import TrialConditions, draw_trials, evaluate
+    from evolution.genotype import random_genotype
+    from hal.sim import SimBackend
+
+    rng = np.random.default_rng(seed)
+    genotypes = [random_genotype(rng) for _ in range(population)]
+    conditions = TrialConditions(steps=steps)
+    draws = draw_trials(rng, population, conditions)
+    n = population * conditions.trials
+    motors = rng.uniform(-1, 1, (steps, n, 2))
+    with SimBackend(n) as robots:
+
+        def physics() -> None:
+            robots.reset(draws.poses.reshape(n, 3), seeds=draws.seeds.reshape(n))
+            for command in motors:
+                robots.drive(command)
+                robots.step()
+
+        def evaluation() -> None:
+            evaluate(genotypes, draws, steps=steps, backend=robots)
+
+        evaluation()  # warm-up
+        times: dict[str, list[float]] = {"physics": [], "evaluation": []}
+        for _ in range(rounds):
+            for name, run in (("physics", physics), ("evaluation", evaluation)):
+                start = time.perf_counter()
+                run()
+                times[name].append(time.perf_counter() - start)
+    return EvaluationBench(
+        robots=n,
+        physics_seconds=float(np.median(times["physics"])),
+        evaluation_seconds=float(np.median(times["evaluation"])),
+    )

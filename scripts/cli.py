@@ -156,6 +156,29 @@ def _bench_eyes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_crossover(args: argparse.Namespace) -> int:
+    from evolution.bench import bench_crossover
+
+    result = bench_crossover()
+    print(f"SAGA crossover of two random {result['length']}-bit parents, median of many:")
+    for bits, ms in result["crossover_ms"].items():
+        print(f"  tokens of {bits:2d} bits: {ms:6.2f} ms")
+    print(f"  plain dynamic programme, {result['reference_token_bits']}-bit tokens: "
+          f"{result['reference_ms']:.1f} ms")  # fmt: skip
+    return 0
+
+
+def _bench_evaluation(args: argparse.Namespace) -> int:
+    from evolution.bench import bench_evaluation
+
+    result = bench_evaluation(**_given(args, "rounds"))
+    print(f"one generation, {result.robots} robots x 100 timesteps (medians, interleaved):")
+    print(f"  physics only   {result.physics_seconds:6.2f} s")
+    print(f"  evaluation     {result.evaluation_seconds:6.2f} s  (sensing, networks, scores)")
+    print(f"  evaluation throughput / physics-only throughput = {result.ratio:.2f}")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -245,6 +268,11 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--n", type=_positive_int, help="trials (default 480)")
     score.add_argument("--seed", type=_non_negative, help="default 0")
     score.set_defaults(run=_bench_score)
+    cross = which.add_parser("crossover", help="SAGA crossover time against the plain LCS")
+    cross.set_defaults(run=_bench_crossover)
+    evaluation = which.add_parser("evaluation", help="a generation's evaluation against physics")
+    evaluation.add_argument("--rounds", type=_positive_int, help="timed rounds (default 5)")
+    evaluation.set_defaults(run=_bench_evaluation)
     eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
     eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
     eyes.add_argument("--seed", type=_non_negative, help="default 1993")
