@@ -7,6 +7,7 @@ from pathlib import Path
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from evolution.saga import GenerationStats
 from model.atomic import atomic_path
@@ -31,6 +32,7 @@ def plot_fitness(path: str | Path, histories: Sequence[Sequence[GenerationStats]
         (line,) = ax.plot(generations, [h.best for h in history], label=f"population {k} best")
         ax.plot(generations, [h.mean for h in history], "--", color=line.get_color(), alpha=0.7)
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("fitness (worst of the trials' E)")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
@@ -54,6 +56,7 @@ def plot_lengths(path: str | Path, histories: Sequence[Sequence[GenerationStats]
             alpha=0.15,
         )
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("network chromosome length (bits)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
