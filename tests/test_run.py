@@ -132,3 +132,23 @@ def test_resume_refuses_other_options(tmp_path, capsys):
     Experiment(tmp_path, small_config(), report=lambda line: None)
     assert main(["evolve", "--resume", str(tmp_path), "--set", "saga.population=4"]) == 2
     assert "--resume takes the run directory alone" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
+    run = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    args = ["evolve", "--generations", "50", *SMALL, "--out", str(run)]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "scripts.cli", *args],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (run / "populations/p0/g001.json").exists():
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.02)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert f"sagabot evolve --resume {run}" in err
+    experiment = Experiment(run, report=lambda line: None)
+    assert 1 <= experiment.generation < 50
