@@ -10,8 +10,13 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test bench setup system
 
+# The main job: a short evolution (three populations, 20 generations, a few minutes) whose
+# lines show fitness rising, then the best controller on fresh trials, with its video. It starts
+# afresh in out/demo each time.
 demo: setup
-	$(BIN)/sagabot trial --out out/trial
+	rm -rf out/demo
+	$(BIN)/sagabot evolve --out out/demo --populations 3 --generations 20 --seed 1
+	$(BIN)/sagabot replay out/demo
 
 test: setup
 	$(BIN)/ruff check .
