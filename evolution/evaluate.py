@@ -84,6 +84,12 @@ def draw_trials(
     return TrialDraws(poses, heights, seeds)
 
 
+def network_keys(seeds: np.ndarray) -> np.ndarray:
+    """(N,) network noise keys of N trial seeds: the second key of each seed's stream (the
+    robot's own noise takes the first, in the sim backend), so the two never share noise."""
+    return np.array([robot_keys(int(s), 2)[1] for s in np.ravel(seeds)], dtype=np.uint64)
+
+
 def evaluate(
     genotypes: Sequence[Genotype],
     draws: TrialDraws,
@@ -114,8 +120,7 @@ def evaluate(
     accept = np.repeat([eyes.accept for eyes, _ in decoded], t)
     networks = [net for _, net in decoded for _ in range(t)]
     seeds = draws.seeds.reshape(n)
-    net_keys = np.array([robot_keys(int(s), 2)[1] for s in seeds], dtype=np.uint64)
-    nets = NetworkBatch(networks, net_keys, params)
+    nets = NetworkBatch(networks, network_keys(seeds), params)
     robots = SimBackend(n) if backend is None else backend
     try:
         robots.set_eyes(mount, accept)

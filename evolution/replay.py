@@ -15,14 +15,13 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from evolution.evaluate import TrialConditions, draw_trials
+from evolution.evaluate import TrialConditions, draw_trials, network_keys
 from evolution.fitness import step_scores
 from evolution.genotype import Genotype, decode
 from evolution.network import FIRST_HIDDEN, NetworkBatch, NetworkParams
 from hal.api import TACTILE_ORDER
 from hal.sim import SimBackend
 from model.atomic import atomic_path
-from model.noise import robot_keys
 from model.render import plot_trajectory, write_trial_video
 
 REPLAY_TRIALS = 4
@@ -75,9 +74,7 @@ def replay(
     draws = draw_trials(np.random.default_rng(seed), 1, conditions)
     eyes, network = decode(genotype)
     seeds = draws.seeds[0]
-    nets = NetworkBatch(
-        [network] * trials, np.array([robot_keys(int(s), 2)[1] for s in seeds]), params
-    )
+    nets = NetworkBatch([network] * trials, network_keys(seeds), params)
     out = Path(out)
     poses, photo, motors, activity = [], [], [], []
     with SimBackend(trials) as robots:
