@@ -10,9 +10,12 @@ builds its own world.
 from __future__ import annotations
 
 import concurrent.futures
+import ctypes
 import itertools
 import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -21,6 +24,17 @@ import numpy as np
 from evolution.evaluate import TrialDraws, evaluate
 from evolution.genotype import Genotype
 from evolution.network import NetworkParams
+
+
+def _follow_parent(parent: int) -> None:
+    """In a pool worker: die with the process that made the pool, even if it is SIGKILLed
+    (otherwise orphaned workers would idle on forever)."""
+    if sys.platform.startswith("linux"):
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    if os.getppid() != parent:  # it died before prctl took effect
+        os._exit(1)
+
 
 # A worker process keeps its worlds, one per batch size, from call to call.
 _WORLDS: dict[int, object] = {}
@@ -106,9 +120,14 @@ class LocalExecutor:
                 progress=progress,
             )  # fmt: skip
         if self._pool is None:
-            # forkserver: the workers start clean, without this process's MuJoCo threads.
-            context = multiprocessing.get_context("forkserver")
-            self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context)
+            # spawn: the workers start clean, without this process's MuJoCo threads, and are
+            # its own children, so that they can follow it if it is killed.
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_follow_parent,
+                initargs=(os.getpid(),),
+            )
         bounds = np.linspace(0, len(genotypes), self.workers + 1).round().astype(int)
         futures = [
             self._pool.submit(

@@ -228,8 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
     evolve.add_argument("--populations", type=_positive_int, help="overrides run.populations")
     evolve.add_argument("--seed", type=_non_negative, help="overrides run.seed")
     evolve.add_argument(
-        "--workers", type=_non_negative, default=1,
-        help="evaluation processes (default 1: one on the simulator's threads; 0: one per CPU)",
+        "--workers", type=_non_negative, default=0,
+        help="evaluation processes (default 0: one per CPU; 1: in this process, on the "
+        "simulator's threads)",
     )  # fmt: skip
     evolve.add_argument(
         "--executor", choices=("local", "ray"), default="local",
