@@ -153,7 +153,9 @@ def config_from_dict(data: dict[str, object]) -> ExperimentConfig:
     return ExperimentConfig(**built)
 
 
-def load_config(path: str | Path | None = None, overrides: dict[str, object] | None = None):
+def load_config(
+    path: str | Path | None = None, overrides: dict[str, object] | None = None
+) -> ExperimentConfig:
     """The configuration of a TOML file (None: all defaults), with ``overrides`` such as
     ``{"run.generations": 10}`` applied on top."""
     data: dict[str, dict[str, object]] = {}
