@@ -22,6 +22,7 @@ from evolution.network import NetworkParams
 from evolution.saga import SagaParams
 
 VARYING = "varying"
+MIN_INITIAL_BITS = 112
 
 
 class ConfigError(ValueError):
@@ -50,8 +51,11 @@ class GenotypeParams:
     """Network chromosome length in generation 0 (*paper*: about 1000)."""
 
     def __post_init__(self) -> None:
-        if self.initial_bits < 104:
-            raise ConfigError(f"genotype.initial_bits must be >= 104, got {self.initial_bits}")
+        if self.initial_bits < MIN_INITIAL_BITS:
+            raise ConfigError(
+                f"genotype.initial_bits must be >= {MIN_INITIAL_BITS} (12 + 2 unit markers), "
+                f"got {self.initial_bits}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +78,15 @@ class ExperimentConfig:
     network: NetworkParams = dataclasses.field(default_factory=NetworkParams)
     genotype: GenotypeParams = dataclasses.field(default_factory=GenotypeParams)
     fitness: FitnessParams = dataclasses.field(default_factory=FitnessParams)
+
+    def __post_init__(self) -> None:
+        bits = self.genotype.initial_bits
+        if not self.saga.min_bits <= bits <= self.saga.max_bits:
+            raise ConfigError(
+                f"genotype.initial_bits = {bits} must lie within saga.min_bits = "
+                f"{self.saga.min_bits} and saga.max_bits = {self.saga.max_bits}, or no "
+                "crossover child would be kept"
+            )
 
 
 def _type_name(hint: object) -> str:

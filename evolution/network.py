@@ -66,11 +66,14 @@ class NetworkParams:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
                 raise ValueError(f"NetworkParams.{name} must be a number >= 0, got {value!r}")
-        if isinstance(self.veto_threshold, bool) or not isinstance(
-            self.veto_threshold, int | float
+        if (
+            isinstance(self.veto_threshold, bool)
+            or not isinstance(self.veto_threshold, int | float)
+            or self.veto_threshold < 0
         ):
             raise ValueError(
-                f"NetworkParams.veto_threshold must be a number, got {self.veto_threshold!r}"
+                "NetworkParams.veto_threshold must be a number >= 0 (below 0 every unit is "
+                f"always vetoed), got {self.veto_threshold!r}"
             )
         for name in ("delay", "slices_per_step"):
             value = getattr(self, name)

@@ -15,10 +15,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from evolution.config import ExperimentConfig, load_config
 from evolution.evaluate import TrialConditions, draw_trials, network_keys
 from evolution.fitness import step_scores
 from evolution.genotype import Genotype, decode
-from evolution.network import FIRST_HIDDEN, NetworkBatch, NetworkParams
+from evolution.network import FIRST_HIDDEN, NetworkBatch
 from hal.api import TACTILE_ORDER
 from hal.sim import SimBackend
 from model.atomic import atomic_path
@@ -38,9 +39,10 @@ class Replay:
     activity: Path
 
 
-def load_genotype(path: str | os.PathLike[str]) -> tuple[Genotype, NetworkParams]:
+def load_genotype(path: str | os.PathLike[str]) -> tuple[Genotype, ExperimentConfig]:
     """The genotype in a run directory's best.json, in a best.json, or in a genotype JSON
-    ({"eyes": bits, "network": bits}), with the network constants of its run where known."""
+    ({"eyes": bits, "network": bits}), with its run's configuration where there is one beside
+    it (else the defaults)."""
     path = Path(path)
     file = path / "best.json" if path.is_dir() else path
     if not file.is_file():
@@ -50,13 +52,8 @@ def load_genotype(path: str | os.PathLike[str]) -> tuple[Genotype, NetworkParams
         genotype = Genotype.from_json(data.get("genotype", data))
     except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise ValueError(f"{file} holds no genotype: {error}") from error
-    params = NetworkParams()
-    config = file.parent / "config.toml"
-    if config.is_file():
-        from evolution.config import load_config
-
-        params = load_config(config).network
-    return genotype, params
+    beside = file.parent / "config.toml"
+    return genotype, load_config(beside) if beside.is_file() else ExperimentConfig()
 
 
 def replay(
@@ -68,9 +65,12 @@ def replay(
     conditions: TrialConditions | None = None,
 ) -> Replay:
     """Run the controller of ``source`` on ``trials`` fresh trials; write trial 0's video
-    (``out``/replay.webm), every trial's trajectory, and trial 0's activity figure."""
-    genotype, params = load_genotype(source)
-    conditions = dataclasses.replace(conditions or TrialConditions(), trials=trials)
+    (``out``/replay.webm), every trial's trajectory, and trial 0's activity figure. The trial
+    length, network constants and fitness are the run's; ``conditions`` (default: the run's)
+    sets the wall height."""
+    genotype, config = load_genotype(source)
+    params = config.network
+    conditions = dataclasses.replace(conditions or config.trials, trials=trials)
     draws = draw_trials(np.random.default_rng(seed), 1, conditions)
     eyes, network = decode(genotype)
     seeds = draws.seeds[0]
@@ -95,7 +95,9 @@ def replay(
         recorder.record()
         video = write_trial_video(out / "replay.webm", recorder)
     poses_array = np.stack(poses)
-    scores = step_scores(np.hypot(poses_array[1:, :, 0], poses_array[1:, :, 1])).sum(axis=0)
+    distance = np.hypot(poses_array[1:, :, 0], poses_array[1:, :, 1])
+    fit = config.fitness
+    scores = step_scores(distance, s=fit.s, normalised=fit.normalised).sum(axis=0)
     trajectory = plot_trajectory(
         out / "trajectory.png",
         [poses_array[:, k] for k in range(trials)],

@@ -94,8 +94,10 @@ class Experiment:
         self.directory = Path(directory)
         self.executor = executor or LocalExecutor()
         self.report = report or (lambda line: print(line, flush=True))
+        self.best: dict[str, object] | None = None
         if config is None:
             self.config, self.states = self._load()
+            self.best = self._read_best()
         else:
             if (self.directory / CHECKPOINT).exists():
                 raise RunError(
@@ -107,7 +109,6 @@ class Experiment:
             self.directory.mkdir(parents=True, exist_ok=True)
             write_text(self.directory / "config.toml", to_toml(config))
             self._write_checkpoint()
-        self.best: dict[str, object] | None = self._read_best()
 
     # Loading and saving.
     def _load(self) -> tuple[ExperimentConfig, list[PopulationState]]:
@@ -138,7 +139,7 @@ class Experiment:
                 )
         except RunError:
             raise
-        except (ValueError, KeyError, TypeError) as error:
+        except (ValueError, KeyError, TypeError, AttributeError) as error:
             raise RunError(f"{path} is corrupt or not a sagabot checkpoint: {error}") from error
         if len(states) != config.run.populations or any(
             len(s.genotypes) != config.saga.population for s in states
@@ -171,7 +172,14 @@ class Experiment:
 
     def _read_best(self) -> dict[str, object] | None:
         path = self.directory / "best.json"
-        return json.loads(path.read_text()) if path.is_file() else None
+        if not path.is_file():
+            return None
+        try:
+            best = json.loads(path.read_text())
+            float(best["fitness"])
+        except (ValueError, KeyError, TypeError) as error:
+            raise RunError(f"{path} is corrupt: {error}") from error
+        return best
 
     @property
     def generation(self) -> int:

@@ -6,7 +6,8 @@ as likely as the median, ``evolution.selection``); the best individual is carrie
 makes two children: SAGA crossover on the network chromosome (lengths change when the cuts
 differ), one-point crossover on the eye chromosome, then mutation of both (about one bit flip per
 network chromosome whatever its length; a rate per bit on the eyes). A child whose network
-chromosome would leave the length bounds is replaced by a mutated copy of its first parent.
+chromosome would leave the length bounds is replaced by a mutated copy of its own parent (the
+one whose prefix it got).
 """
 
 from __future__ import annotations
@@ -48,6 +49,14 @@ class SagaParams:
     max_bits: int = MAX_BITS
 
     def __post_init__(self) -> None:
+        for name, low in (("population", 2), ("token_bits", 1), ("min_bits", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        if not self.flips_per_genotype >= 0:
+            raise ValueError(f"flips_per_genotype must be >= 0, got {self.flips_per_genotype}")
+        if not 0 <= self.eye_flips <= EYE_BITS:
+            raise ValueError(f"eye_flips must be in [0, {EYE_BITS}], got {self.eye_flips}")
         if not 0 <= self.elite < self.population:
             raise ValueError(
                 f"elite must be in [0, population) = [0, {self.population}), got {self.elite}"

@@ -42,14 +42,20 @@ def _evolve(args: argparse.Namespace) -> int:
     if args.executor == "ray":
         from evolution.executor import RayExecutor
 
+        if args.workers is not None:
+            raise ValueError("--workers is for the local executor; Ray uses every CPU it has")
         executor = RayExecutor(args.address)
     elif args.address:
         raise ValueError("--address needs --executor ray")
     else:
-        executor = LocalExecutor(args.workers)
+        executor = LocalExecutor(0 if args.workers is None else args.workers)
     if args.resume:
-        if args.config or args.set or args.out:
-            raise ValueError("--resume takes the run directory alone: its configuration is fixed")
+        given = [args.config, args.set, args.out, args.generations, args.populations, args.seed]
+        if any(v not in (None, []) for v in given):
+            raise ValueError(
+                "--resume takes the run directory alone (and --workers or --executor): its "
+                "configuration is fixed"
+            )
         experiment = Experiment(args.resume, executor=executor)
         print(f"resuming {args.resume} at generation {experiment.generation}")
     else:
@@ -92,12 +98,15 @@ def _evolve(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from evolution.evaluate import TrialConditions
-    from evolution.replay import replay
+    import dataclasses
 
-    conditions = TrialConditions(
-        wall_height=None if args.wall_height == "varying" else float(args.wall_height or 15.0)
-    )
+    from evolution.replay import load_genotype, replay
+
+    conditions = None
+    if args.wall_height is not None:
+        _, config = load_genotype(args.source)
+        height = None if args.wall_height == "varying" else float(args.wall_height)
+        conditions = dataclasses.replace(config.trials, wall_height=height)
     out = args.out or (f"{args.source}/replay" if Path(args.source).is_dir() else "out/replay")
     made = replay(args.source, out, **_given(args, "trials", "seed"), conditions=conditions)
     for k, score in enumerate(made.scores):
@@ -228,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     evolve.add_argument("--populations", type=_positive_int, help="overrides run.populations")
     evolve.add_argument("--seed", type=_non_negative, help="overrides run.seed")
     evolve.add_argument(
-        "--workers", type=_non_negative, default=0,
+        "--workers", type=_non_negative,
         help="evaluation processes (default 0: one per CPU; 1: in this process, on the "
         "simulator's threads)",
     )  # fmt: skip
@@ -248,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("--out", help="output folder (default: SOURCE/replay or out/replay)")
     again.add_argument("--trials", type=_positive_int, help="fresh trials (default 4)")
     again.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
-    again.add_argument("--wall-height", help='a height, or "varying" (default 15)')
+    again.add_argument("--wall-height", help='a height, or "varying" (default: the run\'s)')
     again.set_defaults(run=_replay)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")

@@ -42,6 +42,10 @@ def test_the_shipped_configs_are_the_defaults_and_the_varying_variant():
         ({"trials.wall_range": [5]}, "trials.wall_range must be an array of two numbers"),
         ({"saga.elite": 60}, r"\[saga\] elite must be in \[0, population\)"),
         ({"trials.wall_height": 80.0}, r"\[trials\] wall heights must lie in \[5, 40\]"),
+        ({"genotype.initial_bits": 104}, "initial_bits must be >= 112"),
+        ({"genotype.initial_bits": 150}, "must lie within saga.min_bits"),
+        ({"network.veto_threshold": -0.5}, "veto_threshold must be a number >= 0"),
+        ({"saga.token_bits": 0}, "token_bits must be an integer >= 1"),
     ],
 )
 def test_bad_keys_and_values_are_named(overrides, message):
@@ -128,10 +132,18 @@ def test_resume_after_sigkill_ends_bit_identical(tmp_path):
     assert run_files(killed) == run_files(whole)
 
 
-def test_resume_refuses_other_options(tmp_path, capsys):
+@pytest.mark.parametrize("extra", [["--set", "saga.population=4"], ["--generations", "9"]])
+def test_resume_refuses_other_options(tmp_path, capsys, extra):
     Experiment(tmp_path, small_config(), report=lambda line: None)
-    assert main(["evolve", "--resume", str(tmp_path), "--set", "saga.population=4"]) == 2
+    assert main(["evolve", "--resume", str(tmp_path), *extra]) == 2
     assert "--resume takes the run directory alone" in capsys.readouterr().err
+
+
+def test_a_checkpoint_that_is_not_an_object_is_refused(tmp_path):
+    Experiment(tmp_path, small_config(), report=lambda line: None)
+    (tmp_path / "checkpoint.json").write_text("[]")
+    with pytest.raises(RunError, match="corrupt"):
+        Experiment(tmp_path)
 
 
 def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
