@@ -24,6 +24,7 @@ import numpy as np
 from evolution.evaluate import TrialDraws, evaluate
 from evolution.genotype import Genotype
 from evolution.network import NetworkParams
+from hal.sim import SimBackend
 
 
 def _follow_parent(parent: int) -> None:
@@ -37,7 +38,7 @@ def _follow_parent(parent: int) -> None:
 
 
 # A worker process keeps its worlds, one per batch size, from call to call.
-_WORLDS: dict[int, object] = {}
+_WORLDS: dict[int, SimBackend] = {}
 
 
 def _evaluate_chunk(
@@ -49,8 +50,6 @@ def _evaluate_chunk(
     nthread: int,
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
-    from hal.sim import SimBackend
-
     individuals = [Genotype.from_json(g) for g in genotypes]
     n = len(individuals) * draws.seeds.shape[1]
     if n not in _WORLDS:
@@ -91,6 +90,8 @@ class LocalExecutor:
             raise ValueError(f"workers must be an integer >= 0 (0: one per CPU), got {workers!r}")
         self.workers = workers or os.cpu_count() or 1
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+        # In this process too, a world is built once per batch size, not every generation.
+        self._worlds: dict[int, SimBackend] = {}
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -102,6 +103,9 @@ class LocalExecutor:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+        for world in self._worlds.values():
+            world.close()
+        self._worlds.clear()
 
     def evaluate(
         self,
@@ -115,9 +119,12 @@ class LocalExecutor:
     ) -> np.ndarray:
         """(P, T) scores of the genotypes under their draws."""
         if self.workers == 1:
+            n = draws.seeds.size
+            if n not in self._worlds:
+                self._worlds[n] = SimBackend(n)
             return evaluate(
-                genotypes, draws, steps=steps, params=params, score_kwargs=score_kwargs,
-                progress=progress,
+                genotypes, draws, steps=steps, params=params, backend=self._worlds[n],
+                score_kwargs=score_kwargs, progress=progress,
             )  # fmt: skip
         if self._pool is None:
             # spawn: the workers start clean, without this process's MuJoCo threads, and are
