@@ -58,6 +58,7 @@ __all__ = [
     "Intrinsics",
     "eye_camera_poses",
     "eye_fovy",
+    "eye_renderer",
     "eye_sample_directions_camera",
     "photo_from_samples",
     "project",
@@ -227,6 +228,42 @@ def _scene_intrinsics(camera: mujoco.MjvGLCamera, width: int, height: int) -> In
     )
 
 
+def eye_renderer(
+    model: mujoco.MjModel, width: int, height: int
+) -> tuple[mujoco.MjvOption, mujoco.Renderer]:
+    """Set ``model`` up to render what the photoreceptors see and make a renderer for it.
+
+    Returns the scene options (only the geom groups the eyes see, no decorations) and a
+    ``width`` x ``height`` renderer without shadows, reflections, skybox, fog or haze. The
+    model is modified: no multisampling (a pixel is then white iff the surface at its centre is,
+    a point sample like a cast ray), an offscreen buffer at least the frame's size, and stereo
+    eye distance 0 (mono rendering views from the midpoint of the scene's two stereo cameras).
+    """
+    m = model
+    m.vis.quality.offsamples = 0
+    m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
+    m.vis.global_.offheight = max(m.vis.global_.offheight, height)
+    m.vis.global_.ipd = 0.0
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    option.geomgroup[list(EYE_GROUPS)] = 1
+    option.sitegroup[:] = 0
+    # No decorations (frames, lights, contact points...); the floor is a static geom.
+    option.flags[:] = 0
+    option.flags[mujoco.mjtVisFlag.mjVIS_STATIC] = 1
+    renderer = mujoco.Renderer(m, height=height, width=width)
+    flags = renderer.scene.flags
+    for flag in (
+        mujoco.mjtRndFlag.mjRND_SHADOW,
+        mujoco.mjtRndFlag.mjRND_REFLECTION,
+        mujoco.mjtRndFlag.mjRND_SKYBOX,
+        mujoco.mjtRndFlag.mjRND_FOG,
+        mujoco.mjtRndFlag.mjRND_HAZE,
+    ):
+        flags[flag] = 0
+    return option, renderer
+
+
 class CameraEyes:
     """Photoreceptor values of a :class:`model.world.World`'s robots from rendered frames.
 
@@ -259,35 +296,11 @@ class CameraEyes:
         self.model = copy.deepcopy(model)
         self.width, self.height, self.bilinear = width, height, bilinear
         m = self.model
-        # No multisampling: a pixel is then white iff the surface at its centre is, a point
-        # sample like a cast ray.
-        m.vis.quality.offsamples = 0
-        m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
-        m.vis.global_.offheight = max(m.vis.global_.offheight, height)
-        # Mono rendering views from the midpoint of the scene's two stereo cameras, which stand
-        # ipd apart: with ipd 0 both are the photoreceptor's own pose.
-        m.vis.global_.ipd = 0.0
         self._cam_ids = [m.camera(name).id for name in EYE_CAMERAS]
         self._data = mujoco.MjData(m)
-        self._option = mujoco.MjvOption()
-        self._option.geomgroup[:] = 0
-        self._option.geomgroup[list(EYE_GROUPS)] = 1
-        self._option.sitegroup[:] = 0
-        # No decorations (frames, lights, contact points...); the floor is a static geom.
-        self._option.flags[:] = 0
-        self._option.flags[mujoco.mjtVisFlag.mjVIS_STATIC] = 1
+        self._option, self._renderer = eye_renderer(m, width, height)
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._renderer: mujoco.Renderer | None = mujoco.Renderer(m, height=height, width=width)
-        flags = self._renderer.scene.flags
-        for flag in (
-            mujoco.mjtRndFlag.mjRND_SHADOW,
-            mujoco.mjtRndFlag.mjRND_REFLECTION,
-            mujoco.mjtRndFlag.mjRND_SKYBOX,
-            mujoco.mjtRndFlag.mjRND_FOG,
-            mujoco.mjtRndFlag.mjRND_HAZE,
-        ):
-            flags[flag] = 0
 
     @classmethod
     def from_world(cls, world: World, **kwargs: object) -> CameraEyes:

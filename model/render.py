@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING  # noqa: E402
 import cv2  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
@@ -590,6 +591,28 @@ def plot_trajectory(
     )
     FigureCanvasAgg(figure)
     ax = figure.add_subplot()
+    draw_trajectories(
+        ax, trajectories, labels=labels, arena_radius=arena_radius,
+        robot_diameter=robot_diameter, every=every,
+    )  # fmt: skip
+    if title is not None:
+        ax.set_title(title)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, format=path.suffix.lower()[1:])
+    return path
+
+
+def draw_trajectories(
+    ax: Axes,
+    trajectories: Sequence[np.ndarray],
+    *,
+    labels: Sequence[str] | None = None,
+    arena_radius: float = ARENA_RADIUS,
+    robot_diameter: float = 2 * ROBOT_RADIUS,
+    every: int = 1,
+) -> None:
+    """Draw the arena and (T, 3) trajectories on ``ax`` as :func:`plot_trajectory` does
+    (arguments checked there)."""
     ax.add_patch(Circle((0.0, 0.0), arena_radius, fill=False, color="black", linewidth=2))
     colours = [f"C{k % 10}" for k in range(len(trajectories))]
     handles: list[Line2D] = []
@@ -622,8 +645,3 @@ def plot_trajectory(
     ax.set_aspect("equal")
     ax.set_xlabel("x (arena units)")
     ax.set_ylabel("y (arena units)")
-    if title is not None:
-        ax.set_title(title)
-    with atomic_path(path) as tmp:
-        figure.savefig(tmp, format=path.suffix.lower()[1:])
-    return path

@@ -188,6 +188,151 @@ def _bench_evaluation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _start_pose(text: str | None, seed: int) -> object:
+    import numpy as np
+
+    if text is None:
+        from evolution.trial import near_wall_poses
+
+        return near_wall_poses(np.random.default_rng(seed), 1)[0]
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise ValueError(f"--start must be x,y,heading (three numbers), got {text!r}")
+    return np.array(values)
+
+
+def _transfer(args: argparse.Namespace) -> int:
+    from evolution.transfer import transfer
+
+    start = _start_pose(args.start, args.seed)
+    out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
+    wall_height = None
+    if args.backend == "gantry":
+        from hal.gantry import GantryBackend
+        from hal.gantry_config import GantryConfig
+
+        missing = [f"--{k}" for k in ("port", "camera", "calibration") if not getattr(args, k)]
+        if missing:
+            raise ValueError(f"--backend gantry needs {', '.join(missing)}")
+        config = GantryConfig.load(args.gantry_config) if args.gantry_config else GantryConfig()
+        camera = int(args.camera) if args.camera.isdigit() else args.camera
+        backend = GantryBackend(
+            args.port, camera=camera, calibration=args.calibration, config=config
+        )
+        wall_height = config.wall_height
+    else:
+        from hal.sim import SimBackend
+
+        backend = SimBackend(1)
+    x, y, heading = start
+    print(f"{args.backend}: start pose x={x:.2f} y={y:.2f} heading={heading:.2f} rad, "
+          f"{args.steps} steps")  # fmt: skip
+
+    def progress(t: int, trace: object) -> None:
+        if (t + 1) % 10 == 0 or t + 1 == args.steps:
+            px, py, _ = trace.poses[-1]
+            print(f"  step {t + 1:4d}: x={px:6.2f} y={py:6.2f}", flush=True)
+
+    with backend:
+        made = transfer(
+            args.source, out, backend, label=args.backend, start=start, steps=args.steps,
+            seed=args.seed, wall_height=wall_height,
+            compare=args.backend != "sim" and not args.no_compare, on_step=progress,
+        )  # fmt: skip
+    print(f"E = {made.score:.2f} over {made.steps} steps on {args.backend}")
+    if made.sim_score is not None:
+        print(f"E = {made.sim_score:.2f} in the simulator from the same start")
+        d = made.distance
+        print(f"distance to the simulated trajectory: mean {d.mean():.2f}, max {d.max():.2f}, "
+              f"final {d[-1]:.2f} arena units")  # fmt: skip
+    print(f"trace:      {made.trace}")
+    if made.sim_trace is not None:
+        print(f"sim trace:  {made.sim_trace}")
+    print(f"trajectory: {made.plot}")
+    print(f"summary:    {made.summary}")
+    return 0
+
+
+_FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "alarm_after",
+               "vanish_after", "camera_freeze_after", "camera_die_after")  # fmt: skip
+
+
+def _faults(items: list[str]) -> dict[str, float]:
+    faults = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        key = key.replace("-", "_")
+        if key not in _FAULT_KEYS or not value:
+            raise ValueError(f"--fault must be KEY=VALUE with KEY one of {list(_FAULT_KEYS)}, "
+                             f"got {item!r}")  # fmt: skip
+        try:
+            faults[key] = float(value)
+        except ValueError as error:
+            raise ValueError(f"--fault {key} needs a number, got {value!r}") from error
+    return faults
+
+
+def _emulate_gantry(args: argparse.Namespace) -> int:
+    import json
+    import time
+
+    from hal.emulated_camera import EmulatedCamera
+    from hal.emulator import Faults, GrblEmulator, MachineSettings
+    from hal.gantry_config import GantryConfig
+    from model.atomic import write_text
+    from model.rig import Calibration
+
+    config = GantryConfig.load(args.config) if args.config else GantryConfig()
+    faults = _faults(args.fault)
+    ints = {"error", "error_after", "alarm"}
+    serial_faults = Faults(**{k: int(v) if k in ints else v for k, v in faults.items()
+                              if not k.startswith("camera_")})  # fmt: skip
+    t = config.travel
+    origin = config.mapping.origin
+    settings = MachineSettings(
+        max_travel=(t.x[1], t.y[1], 100.0, 1e9), start=(origin[0], origin[1], 0.0, 0.0),
+        rx_buffer=config.serial.rx_buffer,
+    )  # fmt: skip
+    calibration = Calibration.emulated(tile=args.tile)
+    out = Path(args.out)
+    calibration_path = calibration.save(out / "camera.toml")
+    emulator = GrblEmulator(settings, start_alarmed=args.start_alarmed, faults=serial_faults)
+    camera_faults = {
+        "freeze_after": faults.get("camera_freeze_after"),
+        "die_after": faults.get("camera_die_after"),
+    }
+    with (
+        emulator as emu,
+        EmulatedCamera(
+            emu,
+            config,
+            calibration=calibration,
+            fps=args.fps,
+            port=args.camera_port,
+            **camera_faults,
+        ) as camera,
+    ):
+        write_text(out / "emulator.json", json.dumps(
+            {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)},
+            indent=2) + "\n")  # fmt: skip
+        print(f"GRBL 1.1 emulator on {emu.port} (any baud; soft limits, alarms, jogs)")
+        print(f"camera:      {camera.url} ({calibration.width} x {calibration.height}, "
+              f"{args.fps:g} fps)")  # fmt: skip
+        print(f"calibration: {calibration_path}")
+        if faults:
+            print(f"faults:      {faults}")
+        print("run a controller on it with:")
+        config_flag = f" --gantry-config {args.config}" if args.config else ""
+        print(f"  sagabot transfer examples/evolved --backend gantry --port {emu.port} "
+              f"--camera {camera.url} --calibration {calibration_path}{config_flag}")  # fmt: skip
+        print("Ctrl-C stops the emulator.", flush=True)
+        while True:
+            time.sleep(1.0)
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -259,6 +404,41 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
     again.add_argument("--wall-height", help='a height, or "varying" (default: the run\'s)')
     again.set_defaults(run=_replay)
+
+    move = commands.add_parser(
+        "transfer", help="run an evolved controller on the gantry (or sim) and compare with sim"
+    )
+    move.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
+    move.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
+    move.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
+    move.add_argument("--camera", help="camera: a device index, a video file or a URL")
+    move.add_argument("--calibration", help="the camera's calibration TOML (model/rig.py)")
+    move.add_argument("--gantry-config", help="gantry TOML (default: configs/gantry.toml values)")
+    move.add_argument(
+        "--start", help="start pose x,y,heading (default: a near-wall pose drawn from --seed)"
+    )
+    move.add_argument("--steps", type=_positive_int, default=100, help="default 100")
+    move.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
+    move.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
+    move.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
+    move.set_defaults(run=_transfer)
+
+    emulate = commands.add_parser(
+        "emulate-gantry", help="a GRBL gantry on a pseudo-terminal and its MJPEG camera"
+    )
+    emulate.add_argument("--config", help="gantry TOML (mapping, travel, arena wall height)")
+    emulate.add_argument("--out", default="out/emulated", help="where camera.toml is written")
+    emulate.add_argument("--camera-port", type=_non_negative, default=8081, help="default 8081")
+    emulate.add_argument("--fps", type=_positive_float, default=30.0, help="default 30")
+    emulate.add_argument("--tile", type=_positive_int, default=96, help="view size (default 96)")
+    emulate.add_argument(
+        "--start-alarmed", action="store_true", help="power up locked, as with homing enabled"
+    )
+    emulate.add_argument(
+        "--fault", action="append", default=[], metavar="KEY=VALUE",
+        help=f"inject a fault; KEY one of {', '.join(_FAULT_KEYS)}",
+    )  # fmt: skip
+    emulate.set_defaults(run=_emulate_gantry)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")

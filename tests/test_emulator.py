@@ -94,7 +94,7 @@ def test_jog_cancel_stops_the_motion(device):
 
 def test_errors_for_bad_lines(device):
     _, link = device
-    assert ask(link, "$J=X1 F100") == ["error:16"]
+    assert ask(link, "$J=G91 Q1 F100") == ["error:16"]
     assert ask(link, "$J=G91 X1") == ["error:22"]
     assert ask(link, "$NOPE") == ["error:3"]
     assert ask(link, "M3000") == ["error:20"]

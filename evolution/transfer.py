@@ -1,0 +1,294 @@
+"""Taking an evolved controller to another backend (the gantry) and comparing it with the
+simulator: the same genotype, from the same start pose, with the same network noise.
+
+The trace (pose, sensors, motors and every unit's activity per control timestep) is rewritten
+atomically after every step, so a run that fails (a device fault, a dead camera, Ctrl-C) keeps
+everything up to its last completed step.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import logging
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from evolution.config import ExperimentConfig
+from evolution.evaluate import network_keys
+from evolution.fitness import step_scores
+from evolution.genotype import Genotype, decode
+from evolution.network import FIRST_HIDDEN, NetworkBatch
+from evolution.replay import UNIT_NAMES
+from hal.api import TACTILE_ORDER, Backend
+from model.atomic import atomic_path, write_text
+from model.render import draw_trajectories
+
+log = logging.getLogger(__name__)
+
+TRANSFER_STEPS = 100
+#: The figure: trajectories on the left, their distance over time on the right.
+FIGURE_SIZE = (11.0, 5.0)
+DPI = 110
+
+
+@dataclasses.dataclass
+class TransferTrace:
+    """One robot's run, step by step: grows as the run goes.
+
+    Row t: the sensors read and motors given at step t (from 1), and the pose after it.
+    """
+
+    unit_names: tuple[str, ...]
+    start: np.ndarray
+    poses: list[np.ndarray] = dataclasses.field(default_factory=list)
+    tactile: list[np.ndarray] = dataclasses.field(default_factory=list)
+    photo: list[np.ndarray] = dataclasses.field(default_factory=list)
+    motors: list[np.ndarray] = dataclasses.field(default_factory=list)
+    activity: list[np.ndarray] = dataclasses.field(default_factory=list)
+
+    @property
+    def steps(self) -> int:
+        return len(self.poses)
+
+    def trajectory(self) -> np.ndarray:
+        """(steps + 1, 3) the start pose and the pose after each step."""
+        return np.stack([self.start, *self.poses])
+
+    def scores(self, config: ExperimentConfig) -> np.ndarray:
+        poses = self.trajectory()[1:]
+        fit = config.fitness
+        return step_scores(np.hypot(poses[:, 0], poses[:, 1]), s=fit.s, normalised=fit.normalised)
+
+    def to_csv(self, config: ExperimentConfig) -> str:
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(
+            ["t", "x", "y", "heading", *TACTILE_ORDER, "photo_left", "photo_right",
+             "motor_left", "motor_right", "score", *self.unit_names]
+        )  # fmt: skip
+        scores = self.scores(config) if self.poses else []
+        for t in range(self.steps):
+            writer.writerow(
+                [t + 1, *(f"{v:.6f}" for v in self.poses[t])]
+                + [int(v) for v in self.tactile[t]]
+                + [f"{v:.4f}" for v in self.photo[t]]
+                + [f"{v:.6f}" for v in self.motors[t]]
+                + [f"{scores[t]:.6f}"]
+                + [f"{v:.6f}" for v in self.activity[t]]
+            )
+        return out.getvalue()
+
+
+@dataclasses.dataclass(frozen=True)
+class Transfer:
+    """What a transfer made."""
+
+    trace: TransferTrace
+    score: float
+    """E over the steps run."""
+    path: Path
+    """The trace CSV."""
+
+
+def run_controller(
+    backend: Backend,
+    genotype: Genotype,
+    config: ExperimentConfig,
+    start: np.ndarray,
+    steps: int,
+    trace_path: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    wall_height: float | None = None,
+    on_step: Callable[[int, TransferTrace], None] | None = None,
+) -> Transfer:
+    """Run ``genotype``'s controller on ``backend`` (one robot) from ``start`` for ``steps``
+    control timesteps, writing the trace to ``trace_path`` after every step.
+
+    The network's noise comes from ``seed`` (as a trial's does in evaluation), so the same seed
+    gives the same noise on every backend. On any exception the trace so far is kept and the
+    exception propagates (the backend has stopped its motors).
+    """
+    if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    if backend.n != 1:
+        raise ValueError(f"a transfer runs one robot; the backend has {backend.n}")
+    eyes, network = decode(genotype)
+    nets = NetworkBatch([network], network_keys(np.array([seed])), config.network)
+    names = tuple(f"u{u}_{name}" for u, name in enumerate(_unit_names(network.n_units)))
+    trace = TransferTrace(unit_names=names, start=np.asarray(start, dtype=np.float64).copy())
+    path = Path(trace_path)
+    backend.set_eyes([eyes.mount], [eyes.accept])
+    backend.reset(trace.start[None], wall_heights=wall_height, seeds=seed)
+    write_text(path, trace.to_csv(config))
+    for t in range(steps):
+        sensors = backend.read()
+        command = nets.step(sensors.tactile, sensors.photo)
+        backend.drive(command)
+        backend.step()
+        pose = backend.pose()[0]
+        trace.poses.append(pose)
+        trace.tactile.append(sensors.tactile[0].copy())
+        trace.photo.append(sensors.photo[0].copy())
+        trace.motors.append(command[0].copy())
+        trace.activity.append(nets.activity[0, : network.n_units].copy())
+        write_text(path, trace.to_csv(config))
+        if on_step is not None:
+            on_step(t, trace)
+    return Transfer(trace, float(trace.scores(config).sum()), path)
+
+
+def _unit_names(n_units: int) -> list[str]:
+    return [*UNIT_NAMES, *(f"H{u}" for u in range(FIRST_HIDDEN, n_units))][:n_units]
+
+
+def trajectory_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T,) distance between two (T, 3) trajectories' positions over their common length."""
+    n = min(len(a), len(b))
+    return np.hypot(a[:n, 0] - b[:n, 0], a[:n, 1] - b[:n, 1])
+
+
+def plot_transfer(
+    path: str | os.PathLike[str],
+    trajectories: dict[str, np.ndarray],
+    *,
+    title: str,
+    dt: float,
+) -> Path:
+    """Both trajectories in the arena (left) and, with two, their distance over time (right)."""
+    names = list(trajectories)
+    figure = Figure(figsize=FIGURE_SIZE if len(names) > 1 else (5.5, 5.0))
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(1, 2 if len(names) > 1 else 1, squeeze=False)[0]
+    draw_trajectories(axes[0], [trajectories[k] for k in names], labels=names)
+    axes[0].set_title(title, fontsize=9)
+    if len(names) > 1:
+        distance = trajectory_distance(trajectories[names[0]], trajectories[names[1]])
+        ax = axes[1]
+        ax.plot(np.arange(len(distance)) * dt, distance, color="black")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"distance {names[0]} to {names[1]} (arena units)")
+        ax.set_title(
+            f"distance: median {np.median(distance):.2f}, final {distance[-1]:.2f}", fontsize=9
+        )
+        ax.grid(alpha=0.3)
+    figure.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, format="png", dpi=DPI)
+    return path
+
+
+@dataclasses.dataclass(frozen=True)
+class TransferReport:
+    """What ``transfer`` made: E on the backend (and in the simulator), and the files."""
+
+    score: float
+    steps: int
+    sim_score: float | None
+    distance: np.ndarray | None
+    """(steps + 1,) distance between the backend's and the simulator's trajectories."""
+    trace: Path
+    sim_trace: Path | None
+    plot: Path
+    summary: Path
+
+
+def transfer(
+    source: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    backend: Backend,
+    *,
+    label: str,
+    start: np.ndarray,
+    steps: int = TRANSFER_STEPS,
+    seed: int = 0,
+    wall_height: float | None = None,
+    compare: bool = True,
+    on_step: Callable[[int, TransferTrace], None] | None = None,
+) -> TransferReport:
+    """Run the controller of ``source`` (a run directory or genotype JSON) on ``backend`` from
+    ``start`` and, with ``compare``, the same in the simulator; write ``out``/trace.csv,
+    sim_trace.csv, trajectory.png (both trajectories and their distance over time) and
+    transfer.json (E, the distances, and the error if the run failed).
+
+    If the run on ``backend`` fails, the trace, plot and summary of the steps done are still
+    written, then the error propagates.
+    """
+    from evolution.replay import load_genotype
+    from hal.checks import checked_poses
+    from hal.sim import SimBackend
+    from model.config import MAX_CENTRE_DISTANCE
+
+    genotype, config = load_genotype(source)
+    start = checked_poses("start", np.asarray(start, dtype=np.float64)[None], 1,
+                          MAX_CENTRE_DISTANCE)[0]  # fmt: skip
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    trace_path = out / "trace.csv"
+    summary: dict[str, object] = {
+        "source": str(source), "backend": label, "start": start.tolist(), "seed": seed,
+        "steps": steps, "wall_height": wall_height,
+    }  # fmt: skip
+    made: Transfer | None = None
+    partial = TransferTrace((), start)
+
+    def progress(t: int, trace: TransferTrace) -> None:
+        nonlocal partial
+        partial = trace
+        if on_step is not None:
+            on_step(t, trace)
+
+    try:
+        made = run_controller(
+            backend, genotype, config, start, steps, trace_path,
+            seed=seed, wall_height=wall_height, on_step=progress,
+        )  # fmt: skip
+    except BaseException as error:
+        summary.update(steps_done=partial.steps, error=f"{type(error).__name__}: {error}")
+        if partial.steps:
+            summary["score"] = float(partial.scores(config).sum())
+        trajectories = {label: partial.trajectory()}
+        title = f"{label}: stopped after {partial.steps} steps: {str(error)[:70]}"
+        plot_transfer(out / "trajectory.png", trajectories, title=title, dt=backend.control_dt)
+        write_text(out / "transfer.json", _json(summary))
+        log.error("transfer stopped after %d steps; trace kept in %s", partial.steps, trace_path)
+        raise
+    trajectories = {label: made.trace.trajectory()}
+    summary.update(steps_done=made.trace.steps, score=made.score)
+    sim_score = distance = sim_path = None
+    if compare:
+        with SimBackend(1) as sim:
+            height = wall_height if wall_height is not None else config.trials.wall_height
+            sim_made = run_controller(
+                sim, genotype, config, start, steps, out / "sim_trace.csv",
+                seed=seed, wall_height=height,
+            )  # fmt: skip
+        sim_score, sim_path = sim_made.score, sim_made.path
+        trajectories["sim"] = sim_made.trace.trajectory()
+        distance = trajectory_distance(trajectories[label], trajectories["sim"])
+        summary.update(
+            sim_score=sim_score,
+            distance={"median": float(np.median(distance)), "max": float(distance.max()),
+                      "final": float(distance[-1])},
+        )  # fmt: skip
+    title = f"{label}: E = {made.score:.1f}" + (
+        f"; sim: E = {sim_score:.1f}" if sim_score is not None else ""
+    )
+    plot = plot_transfer(out / "trajectory.png", trajectories, title=title, dt=backend.control_dt)
+    path = write_text(out / "transfer.json", _json(summary))
+    return TransferReport(made.score, made.trace.steps, sim_score, distance, made.path, sim_path,
+                          plot, path)  # fmt: skip
+
+
+def _json(data: dict[str, object]) -> str:
+    import json
+
+    return json.dumps(data, indent=2) + "\n"

@@ -1,0 +1,649 @@
+"""The gantry backend: the HAL API over a GRBL 1.1 / grblHAL cartesian gantry and a camera.
+
+Motion: the controller's wheel commands go through the wheeled robot's kinematics
+(hal/drive.py: same wheel base and top speed as the simulator); the resulting pose is followed
+by the gantry's X and Y axes and the camera's pan axis A (the mapping in hal/gantry_config.py).
+Each control timestep is cut into a few short incremental ``$J=G91`` jogs, streamed with
+character counting, and paced by the wall clock. Sensing: the photoreceptors are read off the
+camera frame at the projected sample directions (model/rig.py); bumpers and whiskers come from
+the measured pose and the arena's geometry.
+
+Safety, in this code and not only in the firmware:
+
+* no target outside the configured travel or the arena is ever sent (checked before any line of
+  a step goes out);
+* a watchdog cancels the jog when no step() arrives for ``motion.watchdog`` seconds, so motion
+  stops within 0.2 s of the last command; the next step continues from where the head stopped;
+* motion is stopped (jog cancel; a feed hold if the head keeps moving) on close(), on every
+  exception in the backend's calls (Ctrl-C included), and as soon as the device reports an error
+  or an alarm, sends something we cannot parse, resets itself, or the link breaks; the call that
+  notices raises :class:`hal.api.HalFault` with the meaning of the code;
+* an alarm is never cleared by us after connect; at connect only as configured
+  (``serial.on_alarm_at_start``), and a lost position (ALARM:1 or 3) always needs homing.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import logging
+import math
+import os
+import threading
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+import serial
+
+from hal import grbl
+from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
+from hal.checks import checked_poses
+from hal.drive import step_pose, touch
+from hal.gantry_config import GantryConfig
+from model.config import MAX_CENTRE_DISTANCE, WorldConfig
+from model.rig import Calibration, CalibrationError, photo_from_frame
+
+if TYPE_CHECKING:
+    from hal.framegrab import Frame, FrameGrabber
+
+log = logging.getLogger(__name__)
+
+#: How often the reader thread wakes without data, and the watchdog checks, seconds.
+_POLL = 0.01
+#: A status report older than this is refreshed before it is used as the measured pose.
+STATUS_MAX_AGE = 0.05
+#: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
+POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9})
+#: A reset move has arrived when every axis is within this of its target (mm, degrees).
+ARRIVED = 0.01
+#: Seconds a stop may take before a feed hold follows the jog cancel, and before giving up.
+STOP_TIMEOUT = 1.0
+#: Seconds before the end of a control timestep at which the status is polled.
+_POLL_LEAD = 0.02
+
+
+def plan_step(
+    pose: np.ndarray,
+    target: np.ndarray,
+    motors: np.ndarray,
+    *,
+    config: GantryConfig,
+    world: WorldConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The machine targets of one control timestep: no I/O, so that it can be fuzzed.
+
+    Args:
+      pose: (3,) the commanded pose now: x, y, heading.
+      target: (3,) the machine target last sent: X, Y (mm), A (degrees).
+      motors: (2,) wheel commands in [-1, 1].
+
+    Returns:
+      the pose after the timestep (3,) and the (jogs_per_step, 3) machine targets along the arc,
+      rounded to the 0.001 mm (degree) that jog lines carry.
+    """
+    m = config.motion
+    fractions = np.arange(1, m.jogs_per_step + 1) / m.jogs_per_step
+    poses = step_pose(
+        np.repeat(pose[None], m.jogs_per_step, axis=0),
+        np.repeat(motors[None], m.jogs_per_step, axis=0),
+        fractions * m.control_dt,
+        world,
+    )
+    turned = np.angle(np.exp(1j * (poses[:, 2] - pose[2])))
+    heading = np.radians((target[2] - config.mapping.pan_offset) / config.mapping.pan_sign)
+    machine = config.mapping.to_machine(poses[:, :2], heading + turned)
+    return poses[-1], np.round(machine, 3)
+
+
+def jog_lines(
+    start: np.ndarray, targets: np.ndarray, seconds: float, config: GantryConfig
+) -> list[bytes]:
+    """Incremental jog lines from machine target ``start`` through ``targets`` (K, 3), each
+    taking ``seconds``; refuses (HalError, nothing sent) if any target leaves the travel or the
+    arena. Moves that round to nothing are left out."""
+    outside = config.travel.outside(targets) | config.arena_outside(targets)
+    if outside.any():
+        bad = targets[int(np.argmax(outside))]
+        raise HalError(
+            f"refusing to send a jog to machine X {bad[0]:.3f}, Y {bad[1]:.3f}, A {bad[2]:.3f}: "
+            f"it lies outside the travel (x {list(config.travel.x)}, y {list(config.travel.y)}, "
+            f"a {list(config.travel.a)}) or puts the robot outside the arena"
+        )
+    lines = []
+    previous = np.round(start, 3)
+    for point in targets:
+        delta = np.round(point - previous, 3)
+        if np.any(delta != 0):
+            distance = float(np.sqrt((delta**2).sum()))
+            lines.append(grbl.jog_line(*delta, feed=distance / seconds * 60.0))
+        previous = point
+    return lines
+
+
+class GantryBackend(Backend):
+    """One robot on a GRBL gantry, seen through a camera.
+
+    Args:
+      port: the serial port (a device path, or any pyserial URL such as ``socket://host:port``).
+      camera: a FrameGrabber, or a source for one (device index, file, URL).
+      calibration: the camera's calibration (or the path of its file).
+      config: the gantry's configuration (``configs/gantry.toml``); defaults to GantryConfig().
+      world: the simulated robot whose kinematics the gantry follows (wheel base, top speed).
+      camera_timeout: seconds to wait for a camera frame.
+
+    Raises:
+      HalFault, HalTimeout: the device or the camera cannot be brought up; nothing is left open.
+    """
+
+    pose_source = "measured"
+
+    def __init__(
+        self,
+        port: str,
+        *,
+        camera: FrameGrabber | int | str,
+        calibration: Calibration | str | os.PathLike[str],
+        config: GantryConfig | None = None,
+        world: WorldConfig | None = None,
+        camera_timeout: float = 1.0,
+    ) -> None:
+        super().__init__(1)
+        self.config = config or GantryConfig()
+        self.world = world or WorldConfig()
+        if not isinstance(self.config, GantryConfig):
+            raise ValueError(f"config must be a GantryConfig, got {type(config).__name__}")
+        if not camera_timeout > 0:
+            raise ValueError(f"camera_timeout must be > 0 seconds, got {camera_timeout!r}")
+        if not isinstance(calibration, Calibration):
+            calibration = Calibration.load(calibration)
+        self.calibration = calibration
+        self.control_dt = self.config.motion.control_dt
+        self.port = port
+        self.camera_timeout = camera_timeout
+        #: Times the watchdog stopped the head, and control timesteps that ran late.
+        self.watchdog_trips = 0
+        self.overruns = 0
+        self._cond = threading.Condition()
+        self._write_lock = threading.Lock()
+        self._pending: collections.deque[tuple[bytes, float]] = collections.deque()
+        self._counter = grbl.CharacterCounter(self.config.serial.rx_buffer)
+        self._status: grbl.Status | None = None
+        self._status_time = -math.inf
+        self._fault: HalError | None = None
+        self._link_lost = False
+        self._banners = 0
+        self._alarms: list[int] = []
+        self._connecting = True
+        self._motion_active = False
+        self._last_command = time.monotonic()
+        self._tripped = False
+        self._was_reset = False
+        self._frame_index = 0
+        self._step_end = -math.inf
+        self._motors = np.zeros(2)
+        self._commanded = np.zeros(3)
+        self._target = np.zeros(3)
+        self._tick = time.monotonic()
+        self._pixels = None
+        self._threads_stop = threading.Event()
+        self._grabber: FrameGrabber | None = None
+        self._owns_grabber = False
+        self._link = None
+        try:
+            self._link = self._open(port)
+            self._reader = threading.Thread(target=self._read_loop, name="gantry-reader")
+            self._reader.daemon = True
+            self._reader.start()
+            self._connect()
+            self._watchdog = threading.Thread(target=self._watch, name="gantry-watchdog")
+            self._watchdog.daemon = True
+            self._watchdog.start()
+            self._grabber = self._camera(camera)
+            self._set_eyes(np.array([0.5]), np.array([0.5]))
+        except BaseException:
+            self._release()
+            raise
+
+    # Bringing the device up.
+    def _open(self, port: str) -> serial.SerialBase:
+        try:
+            return serial.serial_for_url(port, self.config.serial.baud, timeout=_POLL)
+        except (serial.SerialException, OSError, ValueError) as error:
+            raise HalFault(f"cannot open the gantry's serial port {port!r}: {error}") from error
+
+    def _connect(self) -> None:
+        """Soft-reset to learn the device's state, then unlock or home only as configured."""
+        s = self.config.serial
+        self._write(grbl.SOFT_RESET)
+        self._wait(lambda: self._banners > 0, s.banner_timeout,
+                   f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
+                   f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
+        time.sleep(0.05)  # an ALARM:3 follows the banner when the device was moving
+        status = self._poll()
+        if status.mpos is None or len(status.mpos) < 4:
+            raise HalFault(
+                f"the device reports {0 if status.mpos is None else len(status.mpos)} axes in "
+                "machine coordinates; the pan needs a fourth axis A (grblHAL with 4 axes)"
+            )
+        if status.state == "Alarm":
+            self._leave_start_alarm()
+        self._connecting = False
+        self._raise_fault()
+
+    def _leave_start_alarm(self) -> None:
+        action = self.config.serial.on_alarm_at_start
+        seen = ", ".join(f"ALARM:{c} ({grbl.alarm_meaning(c)})" for c in self._alarms) or (
+            "no ALARM line seen (locked at power-up, as with homing enabled)"
+        )
+        lost = POSITION_LOST_ALARMS.intersection(self._alarms)
+        if action == "refuse" or (action == "unlock" and lost):
+            why = "its position is lost, so it must be homed" if lost else "nothing is unlocked"
+            raise HalFault(
+                f"the gantry on {self.port} is in Alarm at connect: {seen}; {why} unless "
+                "configured. Check the machine, then home ($H) or unlock ($X) it yourself, or "
+                'set serial.on_alarm_at_start = "home" (or "unlock") in the gantry config.'
+            )
+        log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
+        if action == "home":
+            self._send(b"$H\n")
+            self._wait_answered(timeout=60.0)
+        else:
+            self._send(b"$X\n")
+            self._wait_answered(timeout=self.config.serial.answer_timeout)
+        status = self._poll()
+        if status.state == "Alarm":
+            raise HalFault(f"the gantry stayed in Alarm after {action}")
+
+    def _camera(self, camera: FrameGrabber | int | str) -> FrameGrabber:
+        from hal.framegrab import FrameGrabber
+
+        if isinstance(camera, FrameGrabber):
+            grabber = camera
+        else:
+            grabber = FrameGrabber(camera, read_timeout=self.camera_timeout)
+            self._owns_grabber = True
+        frame = grabber.read(timeout=max(self.camera_timeout, 3.0))
+        self._check_frame(frame)
+        return grabber
+
+    def _check_frame(self, frame: Frame) -> None:
+        c = self.calibration
+        if frame.image.shape[:2] != (c.height, c.width):
+            h, w = frame.image.shape[:2]
+            raise HalFault(
+                f"the camera gives {w} x {h} frames but the calibration is for "
+                f"{c.width} x {c.height}: wrong camera or wrong calibration file"
+            )
+
+    # The link: one reader thread parses everything the device sends.
+    def _read_loop(self) -> None:
+        buffer = bytearray()
+        while not self._threads_stop.is_set():
+            try:
+                data = self._link.read(max(1, self._link.in_waiting))
+            except (serial.SerialException, OSError, TypeError, AttributeError) as error:
+                if not self._threads_stop.is_set():
+                    self._link_lost = True
+                    self._fail(HalFault(f"the serial link to {self.port} broke: {error}"))
+                return
+            buffer += data
+            while b"\n" in buffer:
+                raw, _, rest = bytes(buffer).partition(b"\n")
+                buffer = bytearray(rest)
+                self._on_line(raw)
+
+    def _on_line(self, raw: bytes) -> None:
+        try:
+            text = raw.decode("ascii").strip()
+        except UnicodeDecodeError:
+            self._fail(HalFault(f"garbled bytes from the device: {raw!r}"))
+            return
+        if not text:
+            return
+        line = grbl.classify(text)
+        with self._cond:
+            if line.kind in ("ok", "error"):
+                if not self._pending:
+                    self._fail(HalFault(f"{text!r} arrived with no line in flight: stream lost"))
+                    return
+                sent, _ = self._pending.popleft()
+                self._counter.answered()
+                if line.kind == "error":
+                    command = sent.decode().strip()
+                    self._fail(HalFault(
+                        f"the device answered error:{line.code} "
+                        f"({grbl.error_meaning(line.code)}) to {command!r}"
+                    ))  # fmt: skip
+            elif line.kind == "status":
+                try:
+                    self._status = grbl.parse_status(text)
+                except ValueError as error:
+                    self._fail(HalFault(f"garbled status report from the device: {error}"))
+                    return
+                self._status_time = time.monotonic()
+            elif line.kind == "alarm":
+                self._alarms.append(line.code)
+                if not self._connecting:
+                    self._fail(HalFault(
+                        f"the device raised ALARM:{line.code} ({grbl.alarm_meaning(line.code)}); "
+                        "it is locked until an operator unlocks ($X) or homes ($H) it - never "
+                        "done automatically"
+                    ))  # fmt: skip
+            elif line.kind == "banner":
+                self._banners += 1
+                if not self._connecting:
+                    self._fail(HalFault(
+                        f"the device reset itself ({text!r}): queued motion was dropped and its "
+                        "position may be lost"
+                    ))  # fmt: skip
+            elif line.kind == "message":
+                log.info("gantry: %s", text)
+            elif line.kind != "setting":
+                self._fail(HalFault(f"unexpected line from the device (garbled?): {text!r}"))
+            self._cond.notify_all()
+
+    def _fail(self, error: HalError) -> None:
+        """Record the first fault, stop the motion at once, wake every waiter."""
+        with self._cond:
+            if self._fault is None:
+                self._fault = error
+                log.error("gantry fault: %s", error)
+            self._cond.notify_all()
+        self._halt()
+
+    def _raise_fault(self) -> None:
+        if self._fault is not None:
+            raise self._fault
+
+    def _write(self, data: bytes) -> None:
+        with self._write_lock:
+            try:
+                self._link.write(data)
+            except (serial.SerialException, OSError) as error:
+                self._link_lost = True
+                raise HalFault(f"the serial link to {self.port} broke: {error}") from error
+
+    def _halt(self) -> None:
+        """Cancel the jog now (the real-time byte skips the line queue); never raises."""
+        self._motion_active = False
+        if self._link_lost or self._link is None:
+            return
+        with contextlib.suppress(HalFault):
+            self._write(grbl.JOG_CANCEL)
+
+    def _wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
+        """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
+        ``faults``, a fault (raised)."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not ready():
+                if self._fault is not None and (faults or self._link_lost):
+                    raise self._fault
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise HalTimeout(message)
+                self._cond.wait(min(left, 0.05))
+
+    def _send(self, line: bytes) -> None:
+        """Send one line once the device's RX buffer has room for it (character counting)."""
+        timeout = self.config.serial.answer_timeout
+        self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
+        with self._cond:
+            self._counter.sent(line)
+            self._pending.append((line, time.monotonic()))
+        self._write(line)
+
+    def _no_answer_message(self) -> str:
+        oldest = self._pending[0][0].decode().strip() if self._pending else "?"
+        return (
+            f"no answer from the gantry on {self.port} within "
+            f"{self.config.serial.answer_timeout:g} s to {oldest!r}"
+        )
+
+    def _check_answers(self) -> None:
+        """HalTimeout if the oldest unanswered line has waited longer than answer_timeout."""
+        with self._cond:
+            if self._pending and (
+                time.monotonic() - self._pending[0][1] > self.config.serial.answer_timeout
+            ):
+                raise HalTimeout(self._no_answer_message())
+
+    def _wait_answered(self, timeout: float) -> None:
+        self._wait(lambda: not self._pending, timeout, self._no_answer_message())
+
+    def _poll(self, timeout: float | None = None, *, faults: bool = True) -> grbl.Status:
+        """A fresh status report (``?``), or HalTimeout after ``timeout`` (answer_timeout)."""
+        asked = time.monotonic()
+        self._write(grbl.STATUS_QUERY)
+        timeout = self.config.serial.answer_timeout if timeout is None else timeout
+        self._wait(lambda: self._status_time >= asked, timeout,
+                   f"no status report from the gantry on {self.port} within {timeout:g} s",
+                   faults=faults)  # fmt: skip
+        return self._status
+
+    def _fresh_status(self) -> grbl.Status:
+        if time.monotonic() - self._status_time > STATUS_MAX_AGE or self._status is None:
+            return self._poll()
+        return self._status
+
+    def _measured(self) -> np.ndarray:
+        """(3,) measured machine X, Y, A."""
+        mpos = self._fresh_status().mpos
+        return np.array([mpos[0], mpos[1], mpos[3]])
+
+    def _watch(self) -> None:
+        """The watchdog: no step() for ``motion.watchdog`` seconds cancels the jog."""
+        limit = self.config.motion.watchdog
+        while not self._threads_stop.wait(_POLL):
+            if self._motion_active and time.monotonic() - self._last_command > limit:
+                self._halt()
+                self._tripped = True
+                self.watchdog_trips += 1
+                log.warning("gantry watchdog: no step() for %.2f s, motion stopped", limit)
+
+    def _stop_and_wait(self) -> None:
+        """Stop the motion and wait until the device reports Idle (or Alarm, which has stopped
+        it): the jog cancel is repeated, in case a byte was lost, and a feed hold follows if the
+        head keeps moving. HalTimeout if it does not stop or does not say so."""
+        deadline = time.monotonic() + STOP_TIMEOUT
+        held = False
+        state = "unknown"
+        while True:
+            self._halt()
+            with contextlib.suppress(HalTimeout):
+                state = self._poll(0.1, faults=False).state
+            if state in ("Idle", "Alarm"):
+                return
+            if time.monotonic() > deadline:
+                if held:
+                    raise HalTimeout(
+                        f"the gantry on {self.port} did not report stopping (state {state}) "
+                        "after a jog cancel and a feed hold: use its emergency stop"
+                    )
+                self._write(grbl.FEED_HOLD)
+                held, deadline = True, time.monotonic() + STOP_TIMEOUT
+
+    # The HAL API.
+    def _reset(self, poses: object, wall_heights: object, seeds: object) -> None:
+        poses = checked_poses("poses", poses, 1, MAX_CENTRE_DISTANCE)
+        if wall_heights is not None:
+            heights = np.atleast_1d(np.asarray(wall_heights, dtype=np.float64))
+            if heights.shape != (1,) or not math.isclose(heights[0], self.config.wall_height):
+                raise ValueError(
+                    f"wall_heights must be the gantry arena's {self.config.wall_height:g} "
+                    f"(arena.wall_height in the gantry config) or None, got {wall_heights!r}: "
+                    "the gantry cannot change its walls"
+                )
+        # seeds: the gantry has no noise of its own to seed.
+        self._raise_fault()
+        self._guarded(self._move_to, poses[0])
+
+    def _move_to(self, pose: np.ndarray) -> None:
+        self._stop_and_wait()
+        now = self._measured()
+        mapping = self.config.mapping
+        turn = np.angle(np.exp(1j * (pose[2] - mapping.to_arena(now)[2])))
+        heading = mapping.to_arena(now)[2] + turn
+        target = np.round(mapping.to_machine(pose[:2], heading), 3)
+        jog_lines(now, target[None], 1.0, self.config)  # the soft-limit check, nothing sent
+        xy = float(np.hypot(*(target[:2] - now[:2])))
+        da = abs(float(target[2] - now[2]))
+        if xy > ARRIVED:
+            feed = self.config.motion.move_feed * math.hypot(xy, da) / xy
+            seconds = xy / self.config.motion.move_feed * 60.0
+        else:
+            feed = self.config.motion.pan_feed
+            seconds = da / feed * 60.0
+        if xy > ARRIVED or da > ARRIVED:
+            words = " ".join(f"{a}{v:.3f}" for a, v in zip("XYA", target, strict=True))
+            self._send(f"$J=G53 {words} F{feed:.1f}\n".encode("ascii"))
+            deadline = time.monotonic() + 2.0 * seconds + 2.0
+            while np.abs(self._poll_machine() - target).max() > ARRIVED or (
+                self._status.state != "Idle"
+            ):
+                if time.monotonic() > deadline:
+                    raise HalTimeout(
+                        f"the gantry did not reach the start pose {list(pose)} within "
+                        f"{2.0 * seconds + 2.0:.1f} s"
+                    )
+                time.sleep(0.02)
+        self._commanded = pose.copy()
+        self._target = target
+        self._motors = np.zeros(2)
+        self._tripped = False
+        self._was_reset = True
+        self._tick = time.monotonic()
+        self._step_end = self._tick
+
+    def _poll_machine(self) -> np.ndarray:
+        mpos = self._poll().mpos
+        return np.array([mpos[0], mpos[1], mpos[3]])
+
+    def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
+        eyes = (float(mount[0]), float(accept[0]))
+        try:  # the far-away directions: what any pose in the arena needs, roughly
+            self._pixels = self.calibration.eye_pixels(*eyes)
+        except CalibrationError as error:
+            raise ValueError(str(error)) from error
+        self._eyes = eyes
+
+    def _eye_pixels(self, pose: np.ndarray) -> np.ndarray:
+        """The samples' pixels at the measured pose, corrected for the camera's offset from the
+        photoreceptors (model/rig.py); the far-away ones where a near point leaves the views."""
+        try:
+            return self.calibration.eye_pixels(
+                *self._eyes, pose=pose, wall_height=self.config.wall_height
+            )
+        except CalibrationError:
+            return self._pixels
+
+    def _drive(self, motors: np.ndarray) -> None:
+        self._motors = motors[0].copy()
+
+    def _step(self) -> None:
+        if not self._was_reset:
+            raise HalError("reset() must be called before the first step()")
+        self._raise_fault()
+        self._guarded(self._advance)
+
+    def _advance(self) -> None:
+        m = self.config.motion
+        if self._tripped:
+            # The watchdog stopped the head short of its target: carry on from where it is.
+            self._stop_and_wait()
+            now = self._measured()
+            arena = self.config.mapping.to_arena(now)
+            self._commanded = np.array([arena[0], arena[1], np.angle(np.exp(1j * arena[2]))])
+            self._target = np.round(now, 3)
+            self._tripped = False
+            self._tick = time.monotonic()
+        pose, targets = plan_step(
+            self._commanded, self._target, self._motors, config=self.config, world=self.world
+        )
+        lines = jog_lines(self._target, targets, m.control_dt / m.jogs_per_step, self.config)
+        self._check_answers()
+        self._last_command = time.monotonic()
+        for line in lines:
+            self._send(line)
+        self._motion_active = bool(lines)
+        self._commanded, self._target = pose, targets[-1]
+        self._pace()
+
+    def _pace(self) -> None:
+        """Wait for the end of the control timestep (wall clock), polling the status once."""
+        deadline = self._tick + self.control_dt
+        if time.monotonic() > deadline:
+            self.overruns += 1
+            deadline = time.monotonic()
+        polled = False
+        while (left := deadline - time.monotonic()) > 0:
+            self._raise_fault()
+            self._check_answers()
+            if not polled and left <= _POLL_LEAD:
+                self._write(grbl.STATUS_QUERY)
+                polled = True
+            time.sleep(min(left, _POLL))
+        self._tick = deadline
+        self._step_end = time.monotonic()
+        self._raise_fault()
+
+    def _read(self) -> Sensors:
+        self._raise_fault()
+        return self._guarded(self._sense)
+
+    def _sense(self) -> Sensors:
+        deadline = time.monotonic() + self.camera_timeout
+        while True:  # a frame grabbed after the last motion command's timestep ended
+            frame = self._grabber.read(
+                timeout=max(deadline - time.monotonic(), 1e-3), newer_than=self._frame_index
+            )
+            self._frame_index = frame.index
+            if frame.time >= self._step_end:
+                break
+        self._check_frame(frame)
+        pose = self._pose_now()
+        pixels = self._eye_pixels(pose[0])
+        photo = photo_from_frame(frame.image, pixels, self.calibration.threshold)
+        return Sensors(tactile=touch(pose, self.world), photo=photo[None])
+
+    def _pose_now(self) -> np.ndarray:
+        arena = self.config.mapping.to_arena(self._measured())
+        return np.array([[arena[0], arena[1], np.angle(np.exp(1j * arena[2]))]])
+
+    def _pose(self) -> np.ndarray:
+        self._raise_fault()
+        return self._guarded(self._pose_now)
+
+    def _guarded(self, call, *args):
+        """Run ``call``; on any exception (Ctrl-C included) stop the motion, then re-raise."""
+        try:
+            return call(*args)
+        except BaseException:
+            self._halt()
+            raise
+
+    def _close(self) -> None:
+        try:
+            self._stop_and_wait()
+        except HalFault:
+            if not self._link_lost:
+                raise
+        if self._link_lost:
+            log.error(
+                "gantry link lost: motion could not be stopped from here; the device stops "
+                "when its planner runs dry (at most one control timestep of jogs)"
+            )
+        self._release()
+
+    def _release(self) -> None:
+        self._threads_stop.set()
+        for name in ("_watchdog", "_reader"):
+            thread = getattr(self, name, None)
+            if thread is not None and thread is not threading.current_thread():
+                thread.join(timeout=1.0)
+        if self._link is not None:
+            with contextlib.suppress(serial.SerialException, OSError):
+                self._link.close()
+        if self._grabber is not None and self._owns_grabber:
+            self._grabber.close()

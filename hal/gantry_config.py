@@ -1,0 +1,266 @@
+"""The gantry's configuration: its serial link, how arena units map to machine coordinates, our
+own soft limits, and the motion settings. Read from a TOML file (``configs/gantry.toml``); every
+key is checked, with errors naming the key and what was expected.
+
+The mapping: machine X = origin_x + sign_x * scale * x, Y = origin_y + sign_y * scale * y (mm),
+and the pan axis A = pan_offset + pan_sign * heading (degrees, heading unwrapped so that A turns
+continuously).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
+
+#: What to do when the device is in Alarm state at connect (after power-up with homing on).
+STARTUP_ACTIONS = ("refuse", "unlock", "home")
+#: The watchdog must stop motion within this of the last command (the issue's bound), seconds.
+WATCHDOG_LIMIT = 0.2
+#: Tolerance of the soft-limit checks on targets rounded to the 0.001 mm GRBL is sent.
+LIMIT_SLACK_MM = 0.002
+
+
+class GantryConfigError(ValueError):
+    """A gantry configuration value is missing or wrong; the message names the key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SerialSettings:
+    baud: int = 115200
+    rx_buffer: int = 128
+    """The device's receive buffer, bytes (128 on GRBL, 1024 on grblHAL)."""
+    answer_timeout: float = 1.0
+    """Seconds to wait for the ok or error:N of a line, or for a status report."""
+    banner_timeout: float = 3.0
+    """Seconds to wait for the banner after the soft reset at connect."""
+    on_alarm_at_start: str = "refuse"
+    """If the device is in Alarm at connect: "refuse" (raise, the operator decides), "unlock"
+    ($X) or "home" ($H). Alarms after connect are never cleared by us."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Mapping:
+    scale: float = 5.0
+    """Millimetres of machine travel per arena unit."""
+    origin: tuple[float, float] = (200.0, 200.0)
+    """Machine X, Y (mm) of the arena's centre."""
+    signs: tuple[int, int] = (1, 1)
+    """Machine X and Y direction (+1 or -1) of the arena's +x and +y."""
+    pan_sign: int = 1
+    """Direction of A (+1 or -1) for a counter-clockwise turn of the heading."""
+    pan_offset: float = 0.0
+    """A (degrees) at heading 0."""
+
+    def to_machine(self, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """(..., 3) machine X, Y (mm) and A (degrees) of arena positions (..., 2) and unwrapped
+        headings (...)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        return np.stack(
+            [
+                self.origin[0] + self.signs[0] * self.scale * xy[..., 0],
+                self.origin[1] + self.signs[1] * self.scale * xy[..., 1],
+                self.pan_offset + self.pan_sign * np.degrees(heading),
+            ],
+            axis=-1,
+        )
+
+    def to_arena(self, machine: np.ndarray) -> np.ndarray:
+        """(..., 3) arena x, y and unwrapped heading (radians) of machine X, Y, A (..., 3)."""
+        machine = np.asarray(machine, dtype=np.float64)
+        return np.stack(
+            [
+                (machine[..., 0] - self.origin[0]) / (self.signs[0] * self.scale),
+                (machine[..., 1] - self.origin[1]) / (self.signs[1] * self.scale),
+                np.radians((machine[..., 2] - self.pan_offset) / self.pan_sign),
+            ],
+            axis=-1,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Travel:
+    """Our own soft limits, machine coordinates: no target outside them is ever sent."""
+
+    x: tuple[float, float] = (0.0, 400.0)
+    y: tuple[float, float] = (0.0, 400.0)
+    a: tuple[float, float] = (-36000.0, 36000.0)
+
+    def outside(self, machine: np.ndarray) -> np.ndarray:
+        """(...) whether (..., 3) machine targets lie outside the travel."""
+        machine = np.asarray(machine, dtype=np.float64)
+        out = np.zeros(machine.shape[:-1], dtype=bool)
+        for i, (low, high) in enumerate((self.x, self.y, self.a)):
+            value = machine[..., i]
+            out |= (value < low - LIMIT_SLACK_MM) | (value > high + LIMIT_SLACK_MM)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Motion:
+    control_dt: float = 0.1
+    """Seconds per control timestep, paced by the wall clock (the simulator's)."""
+    jogs_per_step: int = 4
+    """Incremental jogs one control timestep is cut into (each control_dt / jogs_per_step)."""
+    watchdog: float = 0.18
+    """Seconds without a step() after which the jog is cancelled (motion stops within 0.2 s)."""
+    move_feed: float = 3000.0
+    """Feed of the moves reset() makes to a start pose, mm/min."""
+    pan_feed: float = 20000.0
+    """Feed of a reset move that only turns the pan axis, degrees/min."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GantryConfig:
+    serial: SerialSettings = SerialSettings()
+    mapping: Mapping = Mapping()
+    travel: Travel = Travel()
+    motion: Motion = Motion()
+    wall_height: float = WALL_HEIGHT
+    """The physical arena's wall height, arena units (the gantry cannot change it)."""
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    def arena_outside(self, machine: np.ndarray) -> np.ndarray:
+        """(...) whether (..., 3) machine targets put the robot's centre outside the arena."""
+        xy = self.mapping.to_arena(machine)[..., :2]
+        slack = LIMIT_SLACK_MM / self.mapping.scale
+        return np.hypot(xy[..., 0], xy[..., 1]) > MAX_CENTRE_DISTANCE + slack
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> GantryConfig:
+        """Read a gantry configuration file; missing keys take the defaults."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as error:
+            raise GantryConfigError(f"cannot read the gantry config {path}: {error}") from error
+        except tomllib.TOMLDecodeError as error:
+            raise GantryConfigError(f"{path} is not valid TOML: {error}") from error
+        try:
+            return cls.from_dict(data)
+        except GantryConfigError as error:
+            raise GantryConfigError(f"{path}: {error}") from error
+
+    @classmethod
+    def from_dict(cls, data: dict) -> GantryConfig:
+        sections = {
+            "serial": SerialSettings,
+            "mapping": Mapping,
+            "travel": Travel,
+            "motion": Motion,
+            "arena": None,
+        }
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise GantryConfigError(f"unknown sections {unknown}; expected {sorted(sections)}")
+        parts = {}
+        for name, kind in sections.items():
+            table = data.get(name, {})
+            if not isinstance(table, dict):
+                raise GantryConfigError(f"[{name}] must be a table")
+            if kind is None:
+                extra = sorted(set(table) - {"wall_height"})
+                if extra:
+                    raise GantryConfigError(
+                        f"unknown keys {extra} in [arena]; expected wall_height"
+                    )
+                if "wall_height" in table:
+                    parts["wall_height"] = _value("arena.wall_height", table["wall_height"], 1.0)
+                continue
+            defaults = kind()
+            fields = {f.name: f for f in dataclasses.fields(kind)}
+            extra = sorted(set(table) - set(fields))
+            if extra:
+                raise GantryConfigError(
+                    f"unknown keys {extra} in [{name}]; expected {sorted(fields)}"
+                )
+            values = {
+                key: _value(f"{name}.{key}", value, getattr(defaults, key))
+                for key, value in table.items()
+            }
+            parts[name] = kind(**values)
+        return cls(**parts)
+
+
+def _value(where: str, value: object, default: object) -> object:
+    """``value`` checked against the type of ``default``: numbers, ints, strings, pairs."""
+    if isinstance(default, tuple):
+        if not (isinstance(value, list) and len(value) == len(default)):
+            raise GantryConfigError(f"{where} must be {len(default)} numbers, got {value!r}")
+        return tuple(_value(where, v, d) for v, d in zip(value, default, strict=True))
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise GantryConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    if isinstance(default, int) and not isinstance(default, bool):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise GantryConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise GantryConfigError(f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _check(c: GantryConfig) -> None:
+    s, m, t, mo = c.serial, c.mapping, c.travel, c.motion
+    problems = []
+    if s.baud <= 0:
+        problems.append(f"serial.baud must be > 0, got {s.baud}")
+    if s.rx_buffer < 64:
+        problems.append(f"serial.rx_buffer must be >= 64 bytes, got {s.rx_buffer}")
+    for key in ("answer_timeout", "banner_timeout"):
+        if getattr(s, key) <= 0:
+            problems.append(f"serial.{key} must be > 0 seconds, got {getattr(s, key)}")
+    if s.on_alarm_at_start not in STARTUP_ACTIONS:
+        problems.append(
+            f"serial.on_alarm_at_start must be one of {list(STARTUP_ACTIONS)}, got "
+            f"{s.on_alarm_at_start!r}"
+        )
+    if m.scale <= 0:
+        problems.append(f"mapping.scale must be > 0 mm per arena unit, got {m.scale}")
+    for key, values in (("signs", m.signs), ("pan_sign", (m.pan_sign,))):
+        if any(v not in (1, -1) for v in values):
+            problems.append(f"mapping.{key} must be +1 or -1, got {values}")
+    for axis in ("x", "y", "a"):
+        low, high = getattr(t, axis)
+        if not low < high:
+            problems.append(f"travel.{axis} must be [low, high] with low < high, got {[low, high]}")
+    if mo.control_dt <= 0:
+        problems.append(f"motion.control_dt must be > 0 seconds, got {mo.control_dt}")
+    if mo.jogs_per_step < 1:
+        problems.append(f"motion.jogs_per_step must be >= 1, got {mo.jogs_per_step}")
+    if not 0 < mo.watchdog <= WATCHDOG_LIMIT - 0.02:
+        problems.append(
+            f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - 0.02:g}] seconds so that motion "
+            f"stops within {WATCHDOG_LIMIT:g} s of the last command, got {mo.watchdog}"
+        )
+    for key in ("move_feed", "pan_feed"):
+        if getattr(mo, key) <= 0:
+            problems.append(f"motion.{key} must be > 0, got {getattr(mo, key)}")
+    if not WALL_HEIGHT_RANGE[0] <= c.wall_height <= WALL_HEIGHT_RANGE[1]:
+        problems.append(
+            f"arena.wall_height must be in [{WALL_HEIGHT_RANGE[0]:g}, {WALL_HEIGHT_RANGE[1]:g}], "
+            f"got {c.wall_height}"
+        )
+    if not problems:
+        # The whole arena must lie within travel, or keeping the robot in it would not keep the
+        # head within the machine.
+        reach = MAX_CENTRE_DISTANCE * m.scale
+        for axis, centre in (("x", m.origin[0]), ("y", m.origin[1])):
+            low, high = getattr(t, axis)
+            if centre - reach < low or centre + reach > high:
+                problems.append(
+                    f"the arena (centre {axis} = {centre:g} mm, robot centres within "
+                    f"{MAX_CENTRE_DISTANCE:g} units = {reach:g} mm) must lie within travel.{axis} "
+                    f"= [{low:g}, {high:g}]"
+                )
+    if problems:
+        raise GantryConfigError("; ".join(problems))
