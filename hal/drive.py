@@ -20,11 +20,16 @@ _WHISKERS = ("FRW", "BRW", "BLW", "FLW")
 CONTACT_SLACK = 0.02
 
 
+def yaw_rate(motors: np.ndarray, config: WorldConfig) -> np.ndarray:
+    """(N,) turning rates, radians per second (counter-clockwise), of (N, 2) wheel commands."""
+    speeds = np.clip(motors, -1.0, 1.0) * config.top_speed
+    return (speeds[:, 1] - speeds[:, 0]) / config.wheel_base
+
+
 def step_pose(poses: np.ndarray, motors: np.ndarray, dt: float, config: WorldConfig) -> np.ndarray:
     """(N, 3) poses after ``dt`` seconds under (N, 2) wheel commands, kept inside the arena."""
-    speeds = np.clip(motors, -1.0, 1.0) * config.top_speed
-    forward = speeds.mean(axis=1)
-    turn = (speeds[:, 1] - speeds[:, 0]) / config.wheel_base
+    forward = np.clip(motors, -1.0, 1.0).mean(axis=1) * config.top_speed
+    turn = yaw_rate(motors, config)
     x, y, heading = poses[:, 0], poses[:, 1], poses[:, 2]
     dtheta = turn * dt
     # Exact arc: the chord is forward * dt * sinc(dtheta / 2) along the mean heading.

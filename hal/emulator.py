@@ -138,6 +138,12 @@ class GrblEmulator:
                 os.close(fd)
         self._master = self._slave = -1
 
+    def reset_button(self) -> None:
+        """The device resets on its own (its reset button, a brown-out): the banner, and
+        ALARM:3 if it was moving."""
+        with self._lock:
+            self._soft_reset()
+
     @property
     def moving(self) -> bool:
         """Whether the machine is moving or has motion queued."""

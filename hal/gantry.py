@@ -39,7 +39,7 @@ import serial
 from hal import grbl
 from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
-from hal.drive import step_pose, touch
+from hal.drive import step_pose, touch, yaw_rate
 from hal.gantry_config import GantryConfig
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 from model.rig import Calibration, CalibrationError, photo_from_frame
@@ -59,41 +59,40 @@ POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9})
 ARRIVED = 0.01
 #: Seconds a stop may take before a feed hold follows the jog cancel, and before giving up.
 STOP_TIMEOUT = 1.0
+#: A reset turns the pan back toward its offset once it has wound up more than this, radians
+#: (two turns), so that a controller that keeps spinning never runs A out of travel.
+PAN_UNWIND = 4 * math.pi
 #: Seconds before the end of a control timestep at which the status is polled.
 _POLL_LEAD = 0.02
 
 
 def plan_step(
     pose: np.ndarray,
-    target: np.ndarray,
+    heading: float,
     motors: np.ndarray,
     *,
     config: GantryConfig,
     world: WorldConfig,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, float, np.ndarray]:
     """The machine targets of one control timestep: no I/O, so that it can be fuzzed.
 
     Args:
-      pose: (3,) the commanded pose now: x, y, heading.
-      target: (3,) the machine target last sent: X, Y (mm), A (degrees).
+      pose: (3,) the commanded pose now: x, y, heading (wrapped).
+      heading: the same heading unwrapped (radians turned since the start), which the pan
+        axis follows.
       motors: (2,) wheel commands in [-1, 1].
 
     Returns:
-      the pose after the timestep (3,) and the (jogs_per_step, 3) machine targets along the arc,
-      rounded to the 0.001 mm (degree) that jog lines carry.
+      the pose after the timestep (3,), its unwrapped heading, and the (jogs_per_step, 3)
+      machine targets along the arc, rounded to the 0.001 mm (degree) that jog lines carry.
     """
     m = config.motion
-    fractions = np.arange(1, m.jogs_per_step + 1) / m.jogs_per_step
-    poses = step_pose(
-        np.repeat(pose[None], m.jogs_per_step, axis=0),
-        np.repeat(motors[None], m.jogs_per_step, axis=0),
-        fractions * m.control_dt,
-        world,
-    )
-    turned = np.angle(np.exp(1j * (poses[:, 2] - pose[2])))
-    heading = np.radians((target[2] - config.mapping.pan_offset) / config.mapping.pan_sign)
-    machine = config.mapping.to_machine(poses[:, :2], heading + turned)
-    return poses[-1], np.round(machine, 3)
+    times = np.arange(1, m.jogs_per_step + 1) / m.jogs_per_step * m.control_dt
+    motors = np.repeat(np.asarray(motors, dtype=np.float64)[None], m.jogs_per_step, axis=0)
+    poses = step_pose(np.repeat(pose[None], m.jogs_per_step, axis=0), motors, times, world)
+    headings = heading + yaw_rate(motors, world) * times
+    machine = config.mapping.to_machine(poses[:, :2], headings)
+    return poses[-1], float(headings[-1]), np.round(machine, 3)
 
 
 def jog_lines(
@@ -103,6 +102,7 @@ def jog_lines(
     taking ``seconds``; refuses (HalError, nothing sent) if any target leaves the travel or the
     arena. Moves that round to nothing are left out."""
     outside = config.travel.outside(targets) | config.arena_outside(targets)
+    outside |= ~np.isfinite(targets).all(axis=-1)
     if outside.any():
         bad = targets[int(np.argmax(outside))]
         raise HalError(
@@ -149,10 +149,12 @@ class GantryBackend(Backend):
         camera_timeout: float = 1.0,
     ) -> None:
         super().__init__(1)
-        self.config = config or GantryConfig()
-        self.world = world or WorldConfig()
+        self.config = GantryConfig() if config is None else config
+        self.world = WorldConfig() if world is None else world
         if not isinstance(self.config, GantryConfig):
             raise ValueError(f"config must be a GantryConfig, got {type(config).__name__}")
+        if not isinstance(self.world, WorldConfig):
+            raise ValueError(f"world must be a WorldConfig, got {type(world).__name__}")
         if not camera_timeout > 0:
             raise ValueError(f"camera_timeout must be > 0 seconds, got {camera_timeout!r}")
         if not isinstance(calibration, Calibration):
@@ -183,6 +185,7 @@ class GantryBackend(Backend):
         self._step_end = -math.inf
         self._motors = np.zeros(2)
         self._commanded = np.zeros(3)
+        self._heading = 0.0
         self._target = np.zeros(3)
         self._tick = time.monotonic()
         self._pixels = None
@@ -483,8 +486,10 @@ class GantryBackend(Backend):
         self._stop_and_wait()
         now = self._measured()
         mapping = self.config.mapping
-        turn = np.angle(np.exp(1j * (pose[2] - mapping.to_arena(now)[2])))
-        heading = mapping.to_arena(now)[2] + turn
+        current = float(mapping.to_arena(now)[2])
+        if abs(current) > PAN_UNWIND:
+            current = float(np.angle(np.exp(1j * current)))  # unwind a wound-up pan
+        heading = current + float(np.angle(np.exp(1j * (pose[2] - current))))
         target = np.round(mapping.to_machine(pose[:2], heading), 3)
         jog_lines(now, target[None], 1.0, self.config)  # the soft-limit check, nothing sent
         xy = float(np.hypot(*(target[:2] - now[:2])))
@@ -509,6 +514,7 @@ class GantryBackend(Backend):
                     )
                 time.sleep(0.02)
         self._commanded = pose.copy()
+        self._heading = heading
         self._target = target
         self._motors = np.zeros(2)
         self._tripped = False
@@ -555,11 +561,12 @@ class GantryBackend(Backend):
             now = self._measured()
             arena = self.config.mapping.to_arena(now)
             self._commanded = np.array([arena[0], arena[1], np.angle(np.exp(1j * arena[2]))])
+            self._heading = float(arena[2])
             self._target = np.round(now, 3)
             self._tripped = False
             self._tick = time.monotonic()
-        pose, targets = plan_step(
-            self._commanded, self._target, self._motors, config=self.config, world=self.world
+        pose, self._heading, targets = plan_step(
+            self._commanded, self._heading, self._motors, config=self.config, world=self.world
         )
         lines = jog_lines(self._target, targets, m.control_dt / m.jogs_per_step, self.config)
         self._check_answers()

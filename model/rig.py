@@ -33,6 +33,7 @@ of at most the robot's radius, which shrinks with the distance to what is seen).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import tomllib
@@ -205,7 +206,7 @@ class Calibration:
             "# sagabot camera calibration (format: model/rig.py)",
             f"width = {self.width}",
             f"height = {self.height}",
-            f"threshold = {self.threshold!r}",
+            f"threshold = {float(self.threshold)!r}",
         ]
         for view in self.views:
             i = view.intrinsics
@@ -214,12 +215,12 @@ class Calibration:
             lines += [
                 "",
                 "[[views]]",
-                f'name = "{view.name}"',
-                f"fx = {i.fx!r}",
-                f"fy = {i.fy!r}",
-                f"cx = {i.cx!r}",
-                f"cy = {i.cy!r}",
-                f"crop = {list(view.crop)}",
+                f"name = {json.dumps(str(view.name))}",  # a JSON string is a TOML basic string
+                f"fx = {float(i.fx)!r}",
+                f"fy = {float(i.fy)!r}",
+                f"cx = {float(i.cx)!r}",
+                f"cy = {float(i.cy)!r}",
+                f"crop = {[int(v) for v in view.crop]}",
                 f"position = {[float(v) for v in view.position]}",
                 f"rotation = [{rows}]",
             ]

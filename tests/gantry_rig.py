@@ -1,0 +1,61 @@
+"""An emulated gantry and its camera for tests: the GRBL emulator on a pseudo-terminal and the
+MJPEG camera rendering the arena from its head, with the backend connected to them."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+
+from hal.emulated_camera import EmulatedCamera
+from hal.emulator import Faults, GrblEmulator, MachineSettings
+from hal.framegrab import FrameGrabber
+from hal.gantry import GantryBackend
+from hal.gantry_config import GantryConfig
+
+CONFIG = GantryConfig()
+#: The head starts over the arena's centre, where an operator would leave it.
+CENTRE = (*CONFIG.mapping.origin, 0.0, 0.0)
+
+
+@contextlib.contextmanager
+def emulated_gantry(
+    *,
+    settings: MachineSettings | None = None,
+    faults: Faults | None = None,
+    start_alarmed: bool = False,
+    freeze_after: float | None = None,
+    die_after: float | None = None,
+):
+    """(emulator, camera), closed afterwards."""
+    settings = settings or MachineSettings(start=CENTRE)
+    with (
+        GrblEmulator(settings, start_alarmed=start_alarmed, faults=faults) as emulator,
+        EmulatedCamera(emulator, CONFIG, freeze_after=freeze_after, die_after=die_after) as camera,
+    ):
+        yield emulator, camera
+
+
+def connect(emulator, camera, *, config=CONFIG, grabber=None, **kwargs) -> GantryBackend:
+    """A gantry backend on the emulated device and camera."""
+    return GantryBackend(
+        emulator.port,
+        camera=grabber or camera.url,
+        calibration=camera.calibration,
+        config=config,
+        **kwargs,
+    )
+
+
+def quick_grabber(camera) -> FrameGrabber:
+    """A grabber that gives up on a dead camera within about a second."""
+    return FrameGrabber(camera.url, read_timeout=0.3, stall_timeout=0.3, dead_after=1.0)
+
+
+def wait_stopped(emulator, timeout: float = 1.0) -> bool:
+    """Whether the emulated machine stops moving within ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while emulator.moving:
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True

@@ -1,0 +1,250 @@
+"""The gantry backend against the emulated GRBL gantry and camera: the HAL conformance suite,
+bringing the device up, and the safety behaviour (watchdog, Ctrl-C, alarms, refusals)."""
+
+import dataclasses
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from hal.api import HalError, HalFault, HalTimeout
+from hal.emulator import MachineSettings
+from hal.gantry import GantryBackend
+from hal.gantry_config import SerialSettings
+from hal.grbl import JOG_CANCEL
+from model.rig import Calibration
+from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_stopped
+from tests.hal_conformance import BackendConformance
+
+
+@pytest.fixture(scope="module")
+def rig():
+    with emulated_gantry() as pair:
+        yield pair
+
+
+class TestGantryConformance(BackendConformance):
+    """The same suite as the simulator's, on hardware through the emulator."""
+
+    sizes = (1,)
+
+    @pytest.fixture(autouse=True)
+    def _rig(self, rig):
+        self.emulator, self.camera = rig
+
+    def make_backend(self, n):
+        assert n == 1
+        return connect(self.emulator, self.camera)
+
+    def motors_stopped(self, backend):
+        return wait_stopped(self.emulator, 0.05) and self.emulator.state == "Idle"
+
+
+def _config(**serial_settings):
+    return dataclasses.replace(CONFIG, serial=SerialSettings(**serial_settings))
+
+
+def test_a_device_in_alarm_at_connect_is_refused_and_left_locked():
+    with emulated_gantry(start_alarmed=True) as (emulator, camera):
+        with pytest.raises(HalFault, match=r"in Alarm at connect.*on_alarm_at_start"):
+            connect(emulator, camera)
+        assert emulator.state == "Alarm"
+        assert "$X" not in emulator.lines and "$H" not in emulator.lines
+
+
+@pytest.mark.parametrize(("action", "command"), [("unlock", "$X"), ("home", "$H")])
+def test_a_device_in_alarm_is_unlocked_or_homed_only_as_configured(action, command):
+    config = _config(on_alarm_at_start=action)
+    with (
+        emulated_gantry(start_alarmed=True) as (emulator, camera),
+        connect(emulator, camera, config=config) as robot,
+    ):
+        assert command in emulator.lines
+        assert emulator.state == "Idle"
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        np.testing.assert_allclose(robot.pose()[0, :2], 0.0, atol=0.01)
+
+
+def test_a_lost_position_is_never_just_unlocked():
+    """Reset while moving (ALARM:3) loses the position: unlocking is not enough, homing is."""
+    with emulated_gantry() as (emulator, camera):
+        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link.write(b"$J=G91 X100 F1000\n")
+        time.sleep(0.2)
+        link.close()
+        with pytest.raises(HalFault, match=r"ALARM:3.*position is lost"):
+            connect(emulator, camera, config=_config(on_alarm_at_start="unlock"))
+        assert "$X" not in emulator.lines
+
+
+def test_a_port_without_a_grbl_device_times_out_with_a_clear_error():
+    master, slave = os.openpty()
+    try:
+        start = time.monotonic()
+        with pytest.raises(HalTimeout, match="no GRBL banner"):
+            GantryBackend(
+                os.ttyname(slave),
+                camera="http://127.0.0.1:9/none",
+                calibration=Calibration.emulated(),
+                config=_config(banner_timeout=0.5),
+            )
+        assert time.monotonic() - start < 2.0
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_a_missing_port_is_a_clear_error():
+    with pytest.raises(HalFault, match="cannot open the gantry's serial port '/dev/nonexistent"):
+        GantryBackend("/dev/nonexistent-gantry", camera=0, calibration=Calibration.emulated())
+
+
+def test_a_camera_that_does_not_match_the_calibration_is_refused(rig):
+    emulator, camera = rig
+    with pytest.raises(HalFault, match="192 x 192 frames but the calibration is for 128 x 128"):
+        GantryBackend(emulator.port, camera=camera.url, calibration=Calibration.emulated(tile=64))
+
+
+def test_the_gantry_cannot_change_its_walls(rig):
+    with connect(*rig) as robot, pytest.raises(ValueError, match="wall_heights must be the gantry"):
+        robot.reset(np.zeros((1, 3)), wall_heights=20.0)
+
+
+def test_reset_moves_the_head_to_the_start_pose_by_the_short_way_round(rig):
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[10.0, -5.0, 3.0]]))
+        np.testing.assert_allclose(robot.pose()[0], [10.0, -5.0, 3.0], atol=0.01)
+        a_before = emulator.position[3]
+        robot.reset(np.array([[0.0, 0.0, -3.0]]))  # 6.28 - 6 rad: a short turn, not 6 rad
+        assert abs(emulator.position[3] - a_before) < 20.0
+        np.testing.assert_allclose(robot.pose()[0], [0.0, 0.0, -3.0], atol=0.01)
+
+
+def test_the_head_follows_the_commanded_arc(rig):
+    """Measured and commanded poses agree once the machine has caught up."""
+    with connect(*rig) as robot:
+        robot.reset(np.array([[-5.0, 0.0, 0.0]]))
+        robot.drive(np.array([[1.0, 0.5]]))
+        for _ in range(8):
+            robot.step()
+        commanded = robot._commanded.copy()
+        robot.drive(np.zeros((1, 2)))
+        robot.step()
+        robot.step()
+        np.testing.assert_allclose(robot.pose()[0], commanded, atol=0.02)
+
+
+def test_the_watchdog_stops_a_lagging_machine_within_200_ms():
+    """A machine slower than the commands builds up queued motion; when steps stop, the
+    watchdog's jog cancel ends it within 0.2 s of the last step (not when the queue runs dry)."""
+    slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 1800.0, 1000.0, 36000.0))
+    with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[-15.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        for _ in range(6):
+            last_step = time.monotonic()
+            robot.step()
+        assert emulator.moving  # it still had queued motion when the steps stopped
+        assert wait_stopped(emulator, 1.0)
+        assert robot.watchdog_trips == 1
+        assert any(b == JOG_CANCEL and t > last_step for t, b in emulator.realtime)
+        # The emulator notes motion on its 10 ms tick.
+        assert emulator.last_moving - last_step <= 0.2 + 0.01
+        # The next step carries on from where the head stopped.
+        robot.step()
+        assert robot.watchdog_trips == 1
+
+
+def test_ctrl_c_in_a_step_stops_the_motion_at_once(rig):
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[-10.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        timer = threading.Timer(0.25, os.kill, (os.getpid(), signal.SIGINT))
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            for _ in range(20):
+                robot.step()
+        interrupted = time.monotonic()
+        assert wait_stopped(emulator, 0.2)
+        # The emulator notes the byte when it reads it, just after the backend sent it.
+        assert any(b == JOG_CANCEL and t >= interrupted - 0.05 for t, b in emulator.realtime)
+
+
+def test_a_device_error_stops_motion_and_names_the_error(rig):
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.faults.error = 20
+        try:
+            with pytest.raises(HalFault, match=r"error:20 \(unsupported or invalid G-code"):
+                for _ in range(5):
+                    robot.step()
+        finally:
+            emulator.faults.error = None
+        assert wait_stopped(emulator, 0.2)
+        with pytest.raises(HalFault, match="error:20"):  # it stays failed: no silent recovery
+            robot.read()
+
+
+def test_a_device_that_resets_itself_is_a_fault():
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.reset_button()
+        with pytest.raises(HalFault, match="reset itself"):
+            for _ in range(3):
+                robot.step()
+        assert wait_stopped(emulator, 0.2)
+
+
+def test_the_wall_keeps_the_head_in_the_arena(rig):
+    """A controller cannot drive the head past the wall: the commanded pose is kept inside."""
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[16.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        for _ in range(5):
+            robot.step()
+        x, y, _ = robot.pose()[0]
+        assert np.hypot(x, y) <= 18.0 + 1e-6
+        assert robot.read().tactile[0, 0] == 1  # the front bumper feels the wall
+        travel_x = CONFIG.mapping.origin[0] + 18.0 * CONFIG.mapping.scale
+        assert emulator.position[0] <= travel_x + 0.002
+
+
+def test_a_closed_gantry_refuses_and_the_port_is_released(rig):
+    emulator, camera = rig
+    robot = connect(emulator, camera)
+    robot.close()
+    with pytest.raises(HalError):
+        robot.step()
+    # The port is free again: another backend connects.
+    connect(emulator, camera).close()
+
+
+def test_bad_configs_are_refused_before_anything_opens():
+    with pytest.raises(ValueError, match="config must be a GantryConfig"):
+        GantryBackend("/dev/null", camera=0, calibration=Calibration.emulated(), config={})
+    with pytest.raises(ValueError, match="camera_timeout"):
+        GantryBackend("/dev/null", camera=0, calibration=Calibration.emulated(), camera_timeout=0)
+
+
+def test_jog_lines_are_cut_to_the_character_counting_budget(rig):
+    """Nothing the backend sends overflows the device's RX buffer (the emulator counts)."""
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        rng = np.random.default_rng(3)
+        for _ in range(10):
+            robot.drive(rng.uniform(-1, 1, (1, 2)))
+            robot.step()
+    assert emulator.overflows == 0
