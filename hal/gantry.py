@@ -636,6 +636,11 @@ class GantryBackend(Backend):
         except HalFault:
             if not self._link_lost:
                 raise
+        except HalTimeout as error:
+            if self._fault is None:
+                raise
+            # Over a link that broke the run, the stop may be unconfirmable: say both.
+            raise HalTimeout(f"{error}; this after the fault: {self._fault}") from error
         if self._link_lost:
             log.error(
                 "gantry link lost: motion could not be stopped from here; the device stops "
