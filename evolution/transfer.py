@@ -263,6 +263,10 @@ def transfer(
         raise
     trajectories = {label: made.trace.trajectory()}
     summary.update(steps_done=made.trace.steps, score=made.score)
+    # Hardware backends count control timesteps that ran late and watchdog stops.
+    for key in ("overruns", "watchdog_trips"):
+        if hasattr(backend, key):
+            summary[key] = getattr(backend, key)
     sim_score = distance = sim_path = None
     if compare:
         with SimBackend(1) as sim:

@@ -138,6 +138,11 @@ class GrblEmulator:
                 os.close(fd)
         self._master = self._slave = -1
 
+    def alarm(self, code: int) -> None:
+        """Raise ALARM:N now (a limit switch, an e-stop...): motion stops and locks."""
+        with self._lock:
+            self._alarm(code)
+
     def reset_button(self) -> None:
         """The device resets on its own (its reset button, a brown-out): the banner, and
         ALARM:3 if it was moving."""

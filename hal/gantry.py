@@ -443,7 +443,7 @@ class GantryBackend(Backend):
                 self._halt()
                 self._tripped = True
                 self.watchdog_trips += 1
-                log.warning("gantry watchdog: no step() for %.2f s, motion stopped", limit)
+                log.info("gantry watchdog: no step() for %.2f s, jog cancelled", limit)
 
     def _stop_and_wait(self) -> None:
         """Stop the motion and wait until the device reports Idle (or Alarm, which has stopped

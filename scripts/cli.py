@@ -243,6 +243,12 @@ def _transfer(args: argparse.Namespace) -> int:
             compare=args.backend != "sim" and not args.no_compare, on_step=progress,
         )  # fmt: skip
     print(f"E = {made.score:.2f} over {made.steps} steps on {args.backend}")
+    if args.backend == "gantry":
+        import json
+
+        stats = json.loads(made.summary.read_text())
+        print(f"control timesteps that ran late: {stats['overruns']}; "
+              f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
     if made.sim_score is not None:
         print(f"E = {made.sim_score:.2f} in the simulator from the same start")
         d = made.distance

@@ -13,9 +13,10 @@ import serial
 
 from hal.api import HalError, HalFault, HalTimeout
 from hal.emulator import MachineSettings
+from hal.framegrab import FrameGrabber
 from hal.gantry import GantryBackend
 from hal.gantry_config import SerialSettings
-from hal.grbl import JOG_CANCEL
+from hal.grbl import ALARMS, ERRORS, JOG_CANCEL, alarm_meaning, error_meaning
 from model.rig import Calibration
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_stopped
 from tests.hal_conformance import BackendConformance
@@ -248,3 +249,28 @@ def test_jog_lines_are_cut_to_the_character_counting_budget(rig):
             robot.drive(rng.uniform(-1, 1, (1, 2)))
             robot.step()
     assert emulator.overflows == 0
+
+
+def test_every_error_and_alarm_code_reaches_the_user_with_its_meaning():
+    """Each error:N the device may answer, and each ALARM:N it may raise, ends the run with a
+    HalFault that names the code and says what it means (unknown codes say so)."""
+    with emulated_gantry() as (emulator, camera), FrameGrabber(camera.url) as grabber:
+        for code in [*ERRORS, 99]:
+            with connect(emulator, camera, grabber=grabber) as robot:
+                emulator.faults.error = code
+                try:
+                    with pytest.raises(HalFault) as fault:
+                        robot.reset(np.array([[1.0, 0.0, 0.0]]))
+                finally:
+                    emulator.faults.error = None
+            assert f"error:{code} ({error_meaning(code)})" in str(fault.value)
+        home = _config(on_alarm_at_start="home")
+        for code in [*ALARMS, 99]:
+            with connect(emulator, camera, grabber=grabber, config=home) as robot:
+                emulator.alarm(code)
+                with pytest.raises(HalFault) as fault:
+                    for _ in range(50):
+                        robot.pose()
+                        time.sleep(0.01)
+            assert f"ALARM:{code} ({alarm_meaning(code)})" in str(fault.value)
+            assert emulator.state == "Alarm"  # never unlocked behind the user's back
