@@ -45,6 +45,12 @@ class MachineSettings:
     """Per axis, units per second squared."""
     rx_buffer: int = RX_BUFFER_GRBL
     soft_limits: bool = True
+    homing: bool = True
+    """$22: homing cycle enabled."""
+    startup_blocks: tuple[str, ...] = ()
+    """$N0, $N1: G-code blocks run after every reset, each echoed as ``>block:ok``."""
+    boot_noise: bytes = b""
+    """What the board prints at power-up before GRBL starts (an ESP32's boot log, say)."""
     start: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     """Machine position at power-up (where the operator left the head)."""
 
@@ -96,6 +102,7 @@ class GrblEmulator:
         self.position = list(self.settings.start)
         self._velocity = [0.0, 0.0, 0.0, 0.0]
         self._speed = 0.0
+        self._cancelling = False
         self._blocks: list[tuple[list[float], float]] = []  # (target, feed per minute)
         self.state = "Alarm" if start_alarmed else "Idle"
         self.hold = False
@@ -115,7 +122,8 @@ class GrblEmulator:
         self._outbox: list[tuple[float, bytes]] = []
         self._running = True
         self._thread = threading.Thread(target=self._run, name="grbl-emulator", daemon=True)
-        self._write(BANNER)
+        self._write(self.settings.boot_noise)
+        self._banner()
         self._flush(time.monotonic())
         self._thread.start()
 
@@ -255,7 +263,7 @@ class GrblEmulator:
                     self._write(self.status_report().encode("ascii") + b"\r\n")
                 elif b == FEED_HOLD:
                     if self.state == "Jog":  # GRBL 1.1: a feed hold cancels a jog
-                        self._blocks.clear()
+                        self._cancelling = True
                     else:
                         self.hold = bool(self._blocks) or any(self._velocity)
                 elif b == CYCLE_START:
@@ -264,7 +272,7 @@ class GrblEmulator:
                     self._soft_reset()
                 elif b == JOG_CANCEL:
                     if self.state == "Jog":
-                        self._blocks.clear()
+                        self._cancelling = True  # decelerate to a stop, then flush
                 elif len(self._rx) < self.settings.rx_buffer:
                     self._rx += b
                 else:
@@ -276,15 +284,26 @@ class GrblEmulator:
         self._blocks.clear()
         self._velocity = [0.0] * 4
         self._speed = 0.0
+        self._cancelling = False
         self._rx.clear()
         self.hold = False
         self._absolute = True
-        self._write(BANNER)
-        if moving:
+        if moving:  # GRBL reports the alarm, then restarts with its banner
             self.state = "Alarm"
             self._reply("ALARM:3")
         elif self.state != "Alarm":
             self.state = "Idle"
+        self._banner()
+
+    def _banner(self) -> None:
+        """What GRBL prints as it starts: the banner, the unlock hint when locked, and the echo
+        of its startup blocks (which it runs only when not locked)."""
+        self._write(BANNER)
+        if self.state == "Alarm":
+            self._reply("[MSG:'$H'|'$X' to unlock]")
+            return
+        for block in self.settings.startup_blocks:
+            self._reply(f">{block}:ok")
 
     def _parse_lines(self) -> None:
         while b"\n" in self._rx and len(self._blocks) < PLANNER_BLOCKS:
@@ -310,6 +329,8 @@ class GrblEmulator:
                 self._reply("[MSG:Caution: Unlocked]")
             return "ok"
         if line == "$H":
+            if not self.settings.homing:
+                return "error:5"
             self.position = [0.0, 0.0, 0.0, 0.0]
             self.state = "Idle"
             return "ok"
@@ -353,6 +374,8 @@ class GrblEmulator:
         axis = n % 10
         if n == 20:
             s.soft_limits = bool(number)
+        elif n == 22:
+            s.homing = bool(number)
         elif 110 <= n <= 113:
             s.max_rate = _replaced(s.max_rate, axis, number)
         elif 120 <= n <= 123:
@@ -441,10 +464,15 @@ class GrblEmulator:
             moving = [i for i in range(4) if abs(u[i]) > 1e-12]
             rate = min([feed / 60.0] + [s.max_rate[i] / 60.0 / abs(u[i]) for i in moving])
             accel = min(s.acceleration[i] / abs(u[i]) for i in moving)
-            wanted = 0.0 if self.hold else rate
+            wanted = 0.0 if self.hold or self._cancelling else rate
             self._speed += max(-accel * left, min(accel * left, wanted - self._speed))
             self._velocity = [self._speed * v for v in u]
             if self._speed <= 0.0:
+                self._speed = 0.0
+                if self._cancelling:  # stopped: the jog is cancelled, the planner flushed
+                    self._cancelling = False
+                    self._blocks.clear()
+                    continue
                 return
             used = min(left, distance / self._speed)
             advance = min(distance, self._speed * used)

@@ -54,7 +54,11 @@ _POLL = 0.01
 #: A status report older than this is refreshed before it is used as the measured pose.
 STATUS_MAX_AGE = 0.05
 #: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
-POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9})
+POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
+#: Seconds without a line from the device after its reset banner before connecting goes on.
+QUIET = 0.1
+#: Seconds a homing cycle at connect may take.
+HOMING_TIMEOUT = 60.0
 #: A reset move has arrived when every axis is within this of its target (mm, degrees).
 ARRIVED = 0.01
 #: Seconds a stop may take before a feed hold follows the jog cancel, and before giving up.
@@ -175,6 +179,8 @@ class GantryBackend(Backend):
         self._fault: HalError | None = None
         self._link_lost = False
         self._banners = 0
+        self._last_line = time.monotonic()
+        self._wco: tuple[float, ...] | None = None
         self._alarms: list[int] = []
         self._connecting = True
         self._motion_active = False
@@ -195,6 +201,7 @@ class GantryBackend(Backend):
         self._link = None
         try:
             self._link = self._open(port)
+            self._link.reset_input_buffer()  # what the device said before we came is stale
             self._reader = threading.Thread(target=self._read_loop, name="gantry-reader")
             self._reader.daemon = True
             self._reader.start()
@@ -202,7 +209,7 @@ class GantryBackend(Backend):
             self._watchdog = threading.Thread(target=self._watch, name="gantry-watchdog")
             self._watchdog.daemon = True
             self._watchdog.start()
-            self._grabber = self._camera(camera)
+            self._camera(camera)
             self._set_eyes(np.array([0.5]), np.array([0.5]))
         except BaseException:
             self._release()
@@ -211,7 +218,10 @@ class GantryBackend(Backend):
     # Bringing the device up.
     def _open(self, port: str) -> serial.SerialBase:
         try:
-            return serial.serial_for_url(port, self.config.serial.baud, timeout=_POLL)
+            link = serial.serial_for_url(port, self.config.serial.baud, timeout=_POLL)
+            # A device that stops reading must not block a write (a stop included) for ever.
+            link.write_timeout = self.config.serial.answer_timeout
+            return link
         except (serial.SerialException, OSError, ValueError) as error:
             raise HalFault(f"cannot open the gantry's serial port {port!r}: {error}") from error
 
@@ -222,12 +232,23 @@ class GantryBackend(Backend):
         self._wait(lambda: self._banners > 0, s.banner_timeout,
                    f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
                    f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
-        time.sleep(0.05)  # an ALARM:3 follows the banner when the device was moving
+        # Let the reset's output (ALARM:3, messages, a banner that crossed our reset) settle.
+        deadline = time.monotonic() + s.banner_timeout
+        while time.monotonic() - self._last_line < QUIET and time.monotonic() < deadline:
+            time.sleep(_POLL)
+        with self._cond:  # answers to lines sent before we came are not ours
+            self._pending.clear()
+            self._counter.reset()
         status = self._poll()
-        if status.mpos is None or len(status.mpos) < 4:
+        if status.mpos is None:
             raise HalFault(
-                f"the device reports {0 if status.mpos is None else len(status.mpos)} axes in "
-                "machine coordinates; the pan needs a fourth axis A (grblHAL with 4 axes)"
+                "the device reports work positions (WPos) without a work offset: set $10=1 "
+                "so that its status reports give machine positions (MPos)"
+            )
+        if len(status.mpos) < 4:
+            raise HalFault(
+                f"the device reports {len(status.mpos)} axes; the pan needs a fourth axis A "
+                "(grblHAL with 4 axes)"
             )
         if status.state == "Alarm":
             self._leave_start_alarm()
@@ -250,25 +271,29 @@ class GantryBackend(Backend):
         log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
         if action == "home":
             self._send(b"$H\n")
-            self._wait_answered(timeout=60.0)
+            try:
+                self._wait_answered(timeout=HOMING_TIMEOUT)
+            except BaseException:
+                self._write(grbl.SOFT_RESET)  # a feed hold does not stop a homing cycle
+                raise
         else:
             self._send(b"$X\n")
             self._wait_answered(timeout=self.config.serial.answer_timeout)
         status = self._poll()
         if status.state == "Alarm":
-            raise HalFault(f"the gantry stayed in Alarm after {action}")
+            codes = ", ".join(f"ALARM:{c}" for c in self._alarms) or "no alarm code"
+            raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
 
-    def _camera(self, camera: FrameGrabber | int | str) -> FrameGrabber:
+    def _camera(self, camera: FrameGrabber | int | str) -> None:
         from hal.framegrab import FrameGrabber
 
         if isinstance(camera, FrameGrabber):
-            grabber = camera
+            self._grabber = camera
         else:
-            grabber = FrameGrabber(camera, read_timeout=self.camera_timeout)
+            self._grabber = FrameGrabber(camera, read_timeout=self.camera_timeout)
             self._owns_grabber = True
-        frame = grabber.read(timeout=max(self.camera_timeout, 3.0))
+        frame = self._grabber.read(timeout=max(self.camera_timeout, 3.0))
         self._check_frame(frame)
-        return grabber
 
     def _check_frame(self, frame: Frame) -> None:
         c = self.calibration
@@ -297,54 +322,71 @@ class GantryBackend(Backend):
                 self._on_line(raw)
 
     def _on_line(self, raw: bytes) -> None:
+        problem = self._classify_line(raw)
+        if problem is not None:
+            self._fail(problem)
+
+    def _classify_line(self, raw: bytes) -> HalError | None:
+        """Act on one line from the device; what is wrong with it, if anything. Until the
+        connection is up, what the device says before our reset's banner is ignored."""
+        self._last_line = time.monotonic()
         try:
             text = raw.decode("ascii").strip()
         except UnicodeDecodeError:
-            self._fail(HalFault(f"garbled bytes from the device: {raw!r}"))
-            return
+            text = None
         if not text:
-            return
+            if text is None and not self._connecting:
+                return HalFault(f"garbled bytes from the device: {raw!r}")
+            return None
         line = grbl.classify(text)
         with self._cond:
+            self._cond.notify_all()
+            if line.kind == "banner":
+                self._banners += 1
+                if not self._connecting:
+                    return HalFault(
+                        f"the device reset itself ({text!r}): queued motion was dropped and its "
+                        "position may be lost"
+                    )
+                return None
+            if line.kind == "alarm" and self._connecting:
+                self._alarms.append(line.code)  # GRBL reports ALARM:3 before its banner
+                return None
+            if self._connecting and self._banners == 0:
+                return None  # boot noise or the end of someone else's session
             if line.kind in ("ok", "error"):
                 if not self._pending:
-                    self._fail(HalFault(f"{text!r} arrived with no line in flight: stream lost"))
-                    return
+                    if self._connecting:
+                        return None
+                    return HalFault(f"{text!r} arrived with no line in flight: stream lost")
                 sent, _ = self._pending.popleft()
                 self._counter.answered()
                 if line.kind == "error":
-                    command = sent.decode().strip()
-                    self._fail(HalFault(
+                    return HalFault(
                         f"the device answered error:{line.code} "
-                        f"({grbl.error_meaning(line.code)}) to {command!r}"
-                    ))  # fmt: skip
+                        f"({grbl.error_meaning(line.code)}) to {sent.decode().strip()!r}"
+                    )
             elif line.kind == "status":
                 try:
-                    self._status = grbl.parse_status(text)
+                    status = grbl.parse_status(text, wco=self._wco)
                 except ValueError as error:
-                    self._fail(HalFault(f"garbled status report from the device: {error}"))
-                    return
+                    return HalFault(f"garbled status report from the device: {error}")
+                if "WCO" in status.fields:
+                    self._wco = tuple(float(v) for v in status.fields["WCO"].split(","))
+                self._status = status
                 self._status_time = time.monotonic()
             elif line.kind == "alarm":
                 self._alarms.append(line.code)
-                if not self._connecting:
-                    self._fail(HalFault(
-                        f"the device raised ALARM:{line.code} ({grbl.alarm_meaning(line.code)}); "
-                        "it is locked until an operator unlocks ($X) or homes ($H) it - never "
-                        "done automatically"
-                    ))  # fmt: skip
-            elif line.kind == "banner":
-                self._banners += 1
-                if not self._connecting:
-                    self._fail(HalFault(
-                        f"the device reset itself ({text!r}): queued motion was dropped and its "
-                        "position may be lost"
-                    ))  # fmt: skip
-            elif line.kind == "message":
+                return HalFault(
+                    f"the device raised ALARM:{line.code} ({grbl.alarm_meaning(line.code)}); "
+                    "it is locked until an operator unlocks ($X) or homes ($H) it - never "
+                    "done automatically"
+                )
+            elif line.kind in ("message", "startup"):
                 log.info("gantry: %s", text)
-            elif line.kind != "setting":
-                self._fail(HalFault(f"unexpected line from the device (garbled?): {text!r}"))
-            self._cond.notify_all()
+            elif line.kind != "setting" and not self._connecting:
+                return HalFault(f"unexpected line from the device (garbled?): {text!r}")
+        return None
 
     def _fail(self, error: HalError) -> None:
         """Record the first fault, stop the motion at once, wake every waiter."""
@@ -368,8 +410,9 @@ class GantryBackend(Backend):
                 raise HalFault(f"the serial link to {self.port} broke: {error}") from error
 
     def _halt(self) -> None:
-        """Cancel the jog now (the real-time byte skips the line queue); never raises."""
-        self._motion_active = False
+        """Cancel the jog now (the real-time byte skips the line queue); never raises. The head
+        may stop short of the target last sent, so the next step starts from where it is."""
+        self._tripped = True
         if self._link_lost or self._link is None:
             return
         with contextlib.suppress(HalFault):
@@ -380,9 +423,11 @@ class GantryBackend(Backend):
         ``faults``, a fault (raised)."""
         deadline = time.monotonic() + timeout
         with self._cond:
-            while not ready():
+            while True:
                 if self._fault is not None and (faults or self._link_lost):
                     raise self._fault
+                if ready():
+                    return
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise HalTimeout(message)
@@ -391,11 +436,12 @@ class GantryBackend(Backend):
     def _send(self, line: bytes) -> None:
         """Send one line once the device's RX buffer has room for it (character counting)."""
         timeout = self.config.serial.answer_timeout
-        self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
         with self._cond:
+            # Under the lock, so that no line follows a fault the reader has just seen.
+            self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
             self._counter.sent(line)
             self._pending.append((line, time.monotonic()))
-        self._write(line)
+            self._write(line)
 
     def _no_answer_message(self) -> str:
         oldest = self._pending[0][0].decode().strip() if self._pending else "?"
@@ -441,7 +487,7 @@ class GantryBackend(Backend):
         while not self._threads_stop.wait(_POLL):
             if self._motion_active and time.monotonic() - self._last_command > limit:
                 self._halt()
-                self._tripped = True
+                self._motion_active = False
                 self.watchdog_trips += 1
                 log.info("gantry watchdog: no step() for %.2f s, jog cancelled", limit)
 
@@ -449,14 +495,25 @@ class GantryBackend(Backend):
         """Stop the motion and wait until the device reports Idle (or Alarm, which has stopped
         it): the jog cancel is repeated, in case a byte was lost, and a feed hold follows if the
         head keeps moving. HalTimeout if it does not stop or does not say so."""
-        deadline = time.monotonic() + STOP_TIMEOUT
+        start = time.monotonic()
+        deadline = start + STOP_TIMEOUT
         held = False
         state = "unknown"
         while True:
             self._halt()
+            status = None
             with contextlib.suppress(HalTimeout):
-                state = self._poll(0.1, faults=False).state
-            if state in ("Idle", "Alarm"):
+                status = self._poll(0.1, faults=False)
+                state = (
+                    status.state if status.substate is None else f"{status.state}:{status.substate}"
+                )
+            # Lines still in the device's receive buffer are parsed after a jog cancel: wait
+            # for their answers (or, if answers are being lost, a while) and cancel again.
+            drained = (
+                not self._pending or time.monotonic() - start > self.config.serial.answer_timeout
+            )
+            if state in ("Idle", "Alarm", "Hold:0") and drained:
+                self._motion_active = False
                 return
             if time.monotonic() > deadline:
                 if held:
@@ -464,7 +521,8 @@ class GantryBackend(Backend):
                         f"the gantry on {self.port} did not report stopping (state {state}) "
                         "after a jog cancel and a feed hold: use its emergency stop"
                     )
-                self._write(grbl.FEED_HOLD)
+                if status is not None and status.state in ("Jog", "Run"):
+                    self._write(grbl.FEED_HOLD)
                 held, deadline = True, time.monotonic() + STOP_TIMEOUT
 
     # The HAL API.
@@ -494,12 +552,9 @@ class GantryBackend(Backend):
         jog_lines(now, target[None], 1.0, self.config)  # the soft-limit check, nothing sent
         xy = float(np.hypot(*(target[:2] - now[:2])))
         da = abs(float(target[2] - now[2]))
-        if xy > ARRIVED:
-            feed = self.config.motion.move_feed * math.hypot(xy, da) / xy
-            seconds = xy / self.config.motion.move_feed * 60.0
-        else:
-            feed = self.config.motion.pan_feed
-            seconds = da / feed * 60.0
+        m = self.config.motion
+        seconds = max(xy / m.move_feed, da / m.pan_feed) * 60.0
+        feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else m.move_feed
         if xy > ARRIVED or da > ARRIVED:
             words = " ".join(f"{a}{v:.3f}" for a, v in zip("XYA", target, strict=True))
             self._send(f"$J=G53 {words} F{feed:.1f}\n".encode("ascii"))

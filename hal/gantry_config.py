@@ -23,6 +23,8 @@ from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
 #: The watchdog must stop motion within this of the last command (the issue's bound), seconds.
 WATCHDOG_LIMIT = 0.2
+#: Time left after the watchdog fires for the jog cancel to arrive and the head to decelerate.
+STOPPING_MARGIN = 0.05
 #: Tolerance of the soft-limit checks on targets rounded to the 0.001 mm GRBL is sent.
 LIMIT_SLACK_MM = 0.002
 
@@ -108,8 +110,9 @@ class Motion:
     """Seconds per control timestep, paced by the wall clock (the simulator's)."""
     jogs_per_step: int = 4
     """Incremental jogs one control timestep is cut into (each control_dt / jogs_per_step)."""
-    watchdog: float = 0.18
-    """Seconds without a step() after which the jog is cancelled (motion stops within 0.2 s)."""
+    watchdog: float = 0.15
+    """Seconds without a step() after which the jog is cancelled; with the cancel's deceleration
+    motion stops within 0.2 s."""
     move_feed: float = 3000.0
     """Feed of the moves reset() makes to a start pose, mm/min."""
     pan_feed: float = 20000.0
@@ -237,10 +240,11 @@ def _check(c: GantryConfig) -> None:
         problems.append(f"motion.control_dt must be > 0 seconds, got {mo.control_dt}")
     if mo.jogs_per_step < 1:
         problems.append(f"motion.jogs_per_step must be >= 1, got {mo.jogs_per_step}")
-    if not 0 < mo.watchdog <= WATCHDOG_LIMIT - 0.02:
+    if not 0 < mo.watchdog <= WATCHDOG_LIMIT - STOPPING_MARGIN:
         problems.append(
-            f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - 0.02:g}] seconds so that motion "
-            f"stops within {WATCHDOG_LIMIT:g} s of the last command, got {mo.watchdog}"
+            f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so "
+            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last command, got "
+            f"{mo.watchdog}"
         )
     for key in ("move_feed", "pan_feed"):
         if getattr(mo, key) <= 0:

@@ -175,8 +175,9 @@ def parse_status(line: str, *, wco: tuple[float, ...] | None = None) -> Status:
 @dataclasses.dataclass(frozen=True)
 class Line:
     """One line from the device, classified: kind is "ok", "error", "alarm", "status",
-    "banner", "message" ([MSG:...], [GC:...] and other bracketed lines), "setting" ($N=v) or
-    "other"; code is N for error and alarm lines."""
+    "banner", "message" ([MSG:...], [GC:...] and other bracketed lines), "startup" (the echo of
+    a startup block, ``>G21G90:ok``), "setting" ($N=v) or "other"; code is N for error and
+    alarm lines."""
 
     kind: str
     text: str
@@ -203,6 +204,8 @@ def classify(raw: str) -> Line:
         return Line("banner", text)
     if text.startswith("[") and text.endswith("]"):
         return Line("message", text)
+    if text.startswith(">") and (text.endswith(":ok") or ":error:" in text):
+        return Line("startup", text)  # the echo of a $N startup block as it runs
     if re.match(r"^\$\d+=", text):
         return Line("setting", text)
     return Line("other", text)

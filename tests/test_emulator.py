@@ -79,7 +79,7 @@ def test_soft_reset_while_moving_loses_position_with_alarm_3(device):
     time.sleep(0.1)
     link.write(SOFT_RESET)
     lines = [link.readline().decode().strip() for _ in range(2)]
-    assert classify(lines[0]).kind == "banner" and lines[1] == "ALARM:3"
+    assert lines[0] == "ALARM:3" and classify(lines[1]).kind == "banner"
     assert status(link).state == "Alarm"
 
 

@@ -201,7 +201,7 @@ def test_a_device_that_resets_itself_is_a_fault():
         robot.drive(np.ones((1, 2)))
         robot.step()
         emulator.reset_button()
-        with pytest.raises(HalFault, match="reset itself"):
+        with pytest.raises(HalFault, match=r"reset itself|ALARM:3 \(reset while moving"):
             for _ in range(3):
                 robot.step()
         assert wait_stopped(emulator, 0.2)
@@ -274,3 +274,38 @@ def test_every_error_and_alarm_code_reaches_the_user_with_its_meaning():
                         time.sleep(0.01)
             assert f"ALARM:{code} ({alarm_meaning(code)})" in str(fault.value)
             assert emulator.state == "Alarm"  # never unlocked behind the user's back
+
+
+def test_boot_noise_and_startup_block_echoes_do_not_upset_the_connection():
+    noisy = MachineSettings(
+        start=CENTRE,
+        boot_noise=b"ets Jun  8 2016 00:22:57\r\nrst:0x1 (POWERON_RESET)\r\n\xff\xfe\r\nok\r\n",
+        startup_blocks=("G21G90",),
+    )
+    with emulated_gantry(settings=noisy) as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[2.0, 1.0, 0.5]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        assert robot.pose().shape == (1, 3)
+
+
+def test_interrupts_that_the_caller_survives_do_not_lose_track_of_the_head():
+    """Each interrupt cancels the jog short of its target; the next step must start from where
+    the head is, or the arena limits would be checked against positions it never reached."""
+    slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 1800.0, 1000.0, 36000.0))
+    with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.array([[1.0, 1.0]]))
+        for _ in range(3):
+            threading.Timer(0.15, os.kill, (os.getpid(), signal.SIGINT)).start()
+            with pytest.raises(KeyboardInterrupt):
+                for _ in range(10):
+                    robot.step()
+        for _ in range(40):  # on into the wall
+            robot.step()
+        time.sleep(0.3)  # the last jogs run out
+        x, y, _, _ = emulator.position
+        centre = CONFIG.mapping.origin
+        reach = np.hypot(x - centre[0], y - centre[1]) / CONFIG.mapping.scale
+        assert reach <= 18.0 + 1e-3
+        np.testing.assert_allclose(robot.pose()[0, :2], robot._commanded[:2], atol=0.5)

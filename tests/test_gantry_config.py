@@ -79,9 +79,9 @@ def test_a_file_sets_the_keys_it_names_and_leaves_the_rest(tmp_path):
         ({"mapping": {"pan_sign": 0}}, r"mapping\.pan_sign must be \+1 or -1"),
         ({"mapping": {"pan_sign": -2}}, r"mapping\.pan_sign must be \+1 or -1"),
         ({"mapping": {"scale": 0.0}}, r"mapping\.scale must be > 0"),
-        ({"motion": {"watchdog": 0.19}}, r"motion\.watchdog must be in \(0, 0\.18\]"),
-        ({"motion": {"watchdog": 0.5}}, r"motion\.watchdog must be in \(0, 0\.18\]"),
-        ({"motion": {"watchdog": 0.0}}, r"motion\.watchdog must be in \(0, 0\.18\]"),
+        ({"motion": {"watchdog": 0.16}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
+        ({"motion": {"watchdog": 0.5}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
+        ({"motion": {"watchdog": 0.0}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
         ({"motion": {"control_dt": 0.0}}, r"motion\.control_dt must be > 0"),
         ({"motion": {"jogs_per_step": 0}}, r"motion\.jogs_per_step must be >= 1"),
         ({"motion": {"move_feed": -1.0}}, r"motion\.move_feed must be > 0"),
@@ -122,7 +122,7 @@ def test_a_refusal_from_a_file_names_the_file(tmp_path):
 @pytest.mark.parametrize(
     "data",
     [
-        {"motion": {"watchdog": 0.18}},
+        {"motion": {"watchdog": 0.15}},
         {"arena": {"wall_height": 5}},
         {"arena": {"wall_height": 40.0}},
         # The arena exactly at the travel's edge is allowed.
