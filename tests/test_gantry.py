@@ -309,3 +309,21 @@ def test_interrupts_that_the_caller_survives_do_not_lose_track_of_the_head():
         reach = np.hypot(x - centre[0], y - centre[1]) / CONFIG.mapping.scale
         assert reach <= 18.0 + 1e-3
         np.testing.assert_allclose(robot.pose()[0, :2], robot._commanded[:2], atol=0.5)
+
+
+def test_the_frame_grabber_on_the_emulated_camera_never_repeats_and_recovers(rig):
+    """Against the emulator's own MJPEG stream: fresh frames only, of the head's view, and a
+    frozen camera that comes back is read again after a reconnect."""
+    _, camera = rig
+    with FrameGrabber(camera.url, read_timeout=0.3, stall_timeout=0.3, dead_after=3.0) as grabber:
+        frames = [grabber.read(timeout=1.0) for _ in range(5)]
+        indices = [frame.index for frame in frames]
+        assert indices == sorted(set(indices))
+        assert frames[0].image.shape == (192, 192, 3)
+        assert {0, 255} <= set(np.unique(frames[0].image))  # black wall, white floor
+        camera.freeze()
+        with pytest.raises(HalTimeout):
+            grabber.read(timeout=0.8)  # longer than the read timeout: the stream is reopened
+        camera.freeze(False)
+        later = grabber.read(timeout=3.0)
+        assert later.index > indices[-1] and grabber.reconnects >= 1
