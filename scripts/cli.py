@@ -297,6 +297,12 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     serial_faults = Faults(**{k: int(v) if k in ints else v for k, v in faults.items()
                               if not k.startswith("camera_")})  # fmt: skip
     t = config.travel
+    if min(t.x[0], t.y[0]) < 0:
+        raise ValueError(
+            f"the emulator counts machine positions from 0 up to its travel; {args.config} has "
+            f"travel x {list(t.x)}, y {list(t.y)}: give it a config whose X and Y travel start at "
+            "0 or above"
+        )
     origin = config.mapping.origin
     settings = MachineSettings(
         max_travel=(t.x[1], t.y[1], 100.0, 1e9), start=(origin[0], origin[1], 0.0, 0.0),
