@@ -179,6 +179,8 @@ class GantryBackend(Backend):
         self._fault: HalError | None = None
         self._link_lost = False
         self._banners = 0
+        #: The device's $N settings as read at connect ($$).
+        self.machine_settings: dict[int, float] = {}
         self._last_line = time.monotonic()
         self._wco: tuple[float, ...] | None = None
         self._alarms: list[int] = []
@@ -252,6 +254,9 @@ class GantryBackend(Backend):
             )
         if status.state == "Alarm":
             self._leave_start_alarm()
+        self._send(b"$$\n")
+        self._wait_answered(timeout=s.answer_timeout)
+        self._check_machine()
         self._connecting = False
         self._raise_fault()
 
@@ -283,6 +288,28 @@ class GantryBackend(Backend):
         if status.state == "Alarm":
             codes = ", ".join(f"ALARM:{c}" for c in self._alarms) or "no alarm code"
             raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
+
+    def _check_machine(self) -> None:
+        """Warn where the device's own settings ($110.. max rates, $130.. max travel) cannot
+        give what the configuration asks: the head would lag, or the firmware refuse moves."""
+        found = self.machine_settings
+        m, w = self.config.mapping, self.world
+        need_xy = w.top_speed * m.scale * 60.0
+        need_a = math.degrees(2.0 * w.top_speed / w.wheel_base) * 60.0
+        for axis, key, need, unit in (("X", 110, need_xy, "mm"), ("Y", 111, need_xy, "mm"),
+                                      ("A", 113, need_a, "degrees")):  # fmt: skip
+            if key in found and found[key] < need:
+                log.warning(
+                    "gantry: $%d (%s max rate) is %g %s/min but the robot's top speed needs %g: "
+                    "the head will lag the controller", key, axis, found[key], unit, need
+                )  # fmt: skip
+        for axis, key, (low, high) in (("X", 130, self.config.travel.x),
+                                       ("Y", 131, self.config.travel.y)):  # fmt: skip
+            if key in found and high - low > found[key] + 1e-6:
+                log.warning(
+                    "gantry: travel.%s spans %g mm but the machine's $%d max travel is %g mm",
+                    axis.lower(), high - low, key, found[key],
+                )  # fmt: skip
 
     def _camera(self, camera: FrameGrabber | int | str) -> None:
         from hal.framegrab import FrameGrabber
@@ -384,7 +411,11 @@ class GantryBackend(Backend):
                 )
             elif line.kind in ("message", "startup"):
                 log.info("gantry: %s", text)
-            elif line.kind != "setting" and not self._connecting:
+            elif line.kind == "setting":
+                key, _, value = text[1:].partition("=")
+                with contextlib.suppress(ValueError):
+                    self.machine_settings[int(key)] = float(value)
+            elif not self._connecting:
                 return HalFault(f"unexpected line from the device (garbled?): {text!r}")
         return None
 

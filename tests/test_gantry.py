@@ -327,3 +327,18 @@ def test_the_frame_grabber_on_the_emulated_camera_never_repeats_and_recovers(rig
         camera.freeze(False)
         later = grabber.read(timeout=3.0)
         assert later.index > indices[-1] and grabber.reconnects >= 1
+
+
+def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
+    """The device's $110.. rates and $130.. travel are read at connect and checked against
+    the configuration."""
+    slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
+                           max_travel=(300.0, 400.0, 100.0, 1e9))  # fmt: skip
+    with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
+        assert robot.machine_settings[110] == 1800.0
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any("$110 (X max rate) is 1800 mm/min but the robot's top speed needs 2700" in w
+               for w in warnings), warnings  # fmt: skip
+    assert any("travel.x spans 400 mm but the machine's $130 max travel is 300" in w
+               for w in warnings), warnings  # fmt: skip
+    assert not any("$111" in w for w in warnings)
