@@ -13,6 +13,7 @@ import dataclasses
 import io
 import logging
 import os
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
@@ -35,6 +36,8 @@ log = logging.getLogger(__name__)
 TRANSFER_STEPS = 100
 #: The figure: trajectories on the left, their distance over time on the right.
 FIGURE_SIZE = (11.0, 5.0)
+#: The robot is drawn as an arrow every this many control timesteps.
+PLOT_ARROW_EVERY = 5
 DPI = 110
 
 
@@ -125,9 +128,9 @@ def run_controller(
     names = tuple(f"u{u}_{name}" for u, name in enumerate(_unit_names(network.n_units)))
     trace = TransferTrace(unit_names=names, start=np.asarray(start, dtype=np.float64).copy())
     path = Path(trace_path)
+    write_text(path, trace.to_csv(config))  # the header: a trace file even if reset fails
     backend.set_eyes([eyes.mount], [eyes.accept])
     backend.reset(trace.start[None], wall_heights=wall_height, seeds=seed)
-    write_text(path, trace.to_csv(config))
     for t in range(steps):
         sensors = backend.read()
         command = nets.step(sensors.tactile, sensors.photo)
@@ -167,8 +170,10 @@ def plot_transfer(
     figure = Figure(figsize=FIGURE_SIZE if len(names) > 1 else (5.5, 5.0))
     FigureCanvasAgg(figure)
     axes = figure.subplots(1, 2 if len(names) > 1 else 1, squeeze=False)[0]
-    draw_trajectories(axes[0], [trajectories[k] for k in names], labels=names)
-    axes[0].set_title(title, fontsize=9)
+    draw_trajectories(
+        axes[0], [trajectories[k] for k in names], labels=names, every=PLOT_ARROW_EVERY
+    )
+    axes[0].set_title(textwrap.fill(title, 70), fontsize=9)
     if len(names) > 1:
         distance = trajectory_distance(trajectories[names[0]], trajectories[names[1]])
         ax = axes[1]
@@ -176,7 +181,9 @@ def plot_transfer(
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"distance {names[0]} to {names[1]} (arena units)")
         ax.set_title(
-            f"distance: median {np.median(distance):.2f}, final {distance[-1]:.2f}", fontsize=9
+            f"distance: mean {distance.mean():.2f}, median {np.median(distance):.2f}, "
+            f"max {distance.max():.2f}, final {distance[-1]:.2f}",
+            fontsize=9,
         )
         ax.grid(alpha=0.3)
     figure.tight_layout()
@@ -233,6 +240,7 @@ def transfer(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     trace_path = out / "trace.csv"
+    (out / "sim_trace.csv").unlink(missing_ok=True)  # of an earlier run in this folder
     summary: dict[str, object] = {
         "source": str(source), "backend": label, "start": start.tolist(), "seed": seed,
         "steps": steps, "wall_height": wall_height,
@@ -252,14 +260,16 @@ def transfer(
             seed=seed, wall_height=wall_height, on_step=progress,
         )  # fmt: skip
     except BaseException as error:
-        summary.update(steps_done=partial.steps, error=f"{type(error).__name__}: {error}")
+        reason = "interrupted (Ctrl-C)" if isinstance(error, KeyboardInterrupt) else str(error)
+        summary.update(steps_done=partial.steps, error=f"{type(error).__name__}: {reason}")
         if partial.steps:
             summary["score"] = float(partial.scores(config).sum())
         trajectories = {label: partial.trajectory()}
         title = f"{label}: stopped after {partial.steps} steps: {str(error)[:70]}"
         plot_transfer(out / "trajectory.png", trajectories, title=title, dt=backend.control_dt)
         write_text(out / "transfer.json", _json(summary))
-        log.error("transfer stopped after %d steps; trace kept in %s", partial.steps, trace_path)
+        if trace_path.is_file():
+            log.error("stopped after %d steps; trace kept in %s", partial.steps, trace_path)
         raise
     trajectories = {label: made.trace.trajectory()}
     summary.update(steps_done=made.trace.steps, score=made.score)
@@ -280,8 +290,8 @@ def transfer(
         distance = trajectory_distance(trajectories[label], trajectories["sim"])
         summary.update(
             sim_score=sim_score,
-            distance={"median": float(np.median(distance)), "max": float(distance.max()),
-                      "final": float(distance[-1])},
+            distance={"mean": float(distance.mean()), "median": float(np.median(distance)),
+                      "max": float(distance.max()), "final": float(distance[-1])},
         )  # fmt: skip
     title = f"{label}: E = {made.score:.1f}" + (
         f"; sim: E = {sim_score:.1f}" if sim_score is not None else ""

@@ -25,7 +25,16 @@ import threading
 import time
 import tty
 
-from hal.grbl import CYCLE_START, FEED_HOLD, JOG_CANCEL, RX_BUFFER_GRBL, SOFT_RESET, STATUS_QUERY
+from hal.grbl import (
+    ALARMS,
+    CYCLE_START,
+    ERRORS,
+    FEED_HOLD,
+    JOG_CANCEL,
+    RX_BUFFER_GRBL,
+    SOFT_RESET,
+    STATUS_QUERY,
+)
 
 BANNER = b"Grbl 1.1h ['$' for help]\r\n"
 AXES = "XYZA"
@@ -74,6 +83,29 @@ class Faults:
     vanish_after: float | None = None
     """The port disappears this many seconds into the run."""
 
+    def check(self) -> None:
+        """ValueError naming the first fault setting that makes no sense."""
+        for key in ("drop", "garble"):
+            value = getattr(self, key)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"fault {key} is a probability in [0, 1], got {value}")
+        for key in ("latency", "alarm_after", "error_after"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"fault {key} must be >= 0, got {getattr(self, key)}")
+        if self.vanish_after is not None and self.vanish_after < 0:
+            raise ValueError(f"fault vanish_after must be >= 0 seconds, got {self.vanish_after}")
+        for key, known in (("error", ERRORS), ("alarm", ALARMS)):
+            code = getattr(self, key)
+            if code is not None and code not in known:
+                raise ValueError(
+                    f"fault {key} must be a GRBL {key} code ({min(known)} to {max(known)}), "
+                    f"got {code}"
+                )
+        if self.alarm is None and self.alarm_after:
+            raise ValueError("fault alarm_after needs alarm (the ALARM:N code to raise)")
+        if self.error is None and self.error_after:
+            raise ValueError("fault error_after needs error (the error:N code to answer)")
+
 
 class GrblEmulator:
     """A GRBL device on a pseudo-terminal, running in a thread until :meth:`close`.
@@ -93,6 +125,7 @@ class GrblEmulator:
     ) -> None:
         self.settings = settings or MachineSettings()
         self.faults = faults or Faults()
+        self.faults.check()
         self._random = random.Random(seed)
         self._master, slave = os.openpty()
         tty.setraw(slave)

@@ -195,7 +195,7 @@ class FrameGrabber:
                 left = start + timeout - now
                 if left <= 0:
                     raise HalTimeout(
-                        f"no new frame from camera source {self.source!r} within {timeout:g} s "
+                        f"no new frame from camera source {self.source!r} within {timeout:.3g} s "
                         f"(last frame {now - self._last_frame_time:.2f} s ago, "
                         f"{self.reconnects} reconnect(s) so far)"
                     )

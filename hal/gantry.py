@@ -263,7 +263,8 @@ class GantryBackend(Backend):
     def _leave_start_alarm(self) -> None:
         action = self.config.serial.on_alarm_at_start
         seen = ", ".join(f"ALARM:{c} ({grbl.alarm_meaning(c)})" for c in self._alarms) or (
-            "no ALARM line seen (locked at power-up, as with homing enabled)"
+            "no ALARM line since we connected (locked before: at power-up with homing enabled, "
+            "or by an alarm in an earlier session)"
         )
         lost = POSITION_LOST_ALARMS.intersection(self._alarms)
         if action == "refuse" or (action == "unlock" and lost):
@@ -271,7 +272,8 @@ class GantryBackend(Backend):
             raise HalFault(
                 f"the gantry on {self.port} is in Alarm at connect: {seen}; {why} unless "
                 "configured. Check the machine, then home ($H) or unlock ($X) it yourself, or "
-                'set serial.on_alarm_at_start = "home" (or "unlock") in the gantry config.'
+                'set serial.on_alarm_at_start = "home" (or "unlock") in the gantry config '
+                "(sagabot transfer --on-alarm home)."
             )
         log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
         if action == "home":
@@ -424,7 +426,7 @@ class GantryBackend(Backend):
         with self._cond:
             if self._fault is None:
                 self._fault = error
-                log.error("gantry fault: %s", error)
+                log.info("gantry fault: %s", error)  # the next call raises it
             self._cond.notify_all()
         self._halt()
 

@@ -10,6 +10,10 @@ from pathlib import Path
 
 # Headless rendering: the GL backend must be chosen before mujoco is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# OpenCV and its FFmpeg print a line per failed read or connection attempt of a camera stream;
+# the frame grabber reports what matters in its own errors.
+os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 
 def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
@@ -205,9 +209,19 @@ def _start_pose(text: str | None, seed: int) -> object:
 
 
 def _transfer(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from evolution.transfer import transfer
+    from model.config import MAX_CENTRE_DISTANCE
 
     start = _start_pose(args.start, args.seed)
+    if np.hypot(start[0], start[1]) > MAX_CENTRE_DISTANCE:
+        raise ValueError(
+            f"--start ({start[0]:g}, {start[1]:g}) is {np.hypot(start[0], start[1]):.2f} from the "
+            f"arena centre; the robot's centre must be within {MAX_CENTRE_DISTANCE:g} of it"
+        )
+    if not Path(args.source).exists():
+        raise ValueError(f"{args.source} does not exist: give a run directory or a genotype JSON")
     out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
     wall_height = None
     if args.backend == "gantry":
@@ -218,6 +232,11 @@ def _transfer(args: argparse.Namespace) -> int:
         if missing:
             raise ValueError(f"--backend gantry needs {', '.join(missing)}")
         config = GantryConfig.load(args.gantry_config) if args.gantry_config else GantryConfig()
+        if args.on_alarm:
+            import dataclasses
+
+            serial = dataclasses.replace(config.serial, on_alarm_at_start=args.on_alarm)
+            config = dataclasses.replace(config, serial=serial)
         camera = int(args.camera) if args.camera.isdigit() else args.camera
         backend = GantryBackend(
             args.port, camera=camera, calibration=args.calibration, config=config
@@ -249,11 +268,17 @@ def _transfer(args: argparse.Namespace) -> int:
         stats = json.loads(made.summary.read_text())
         print(f"control timesteps that ran late: {stats['overruns']}; "
               f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
+        if stats["overruns"] or stats["watchdog_trips"]:
+            print(
+                "warning: the gantry did not keep the control rate (late timesteps or watchdog "
+                "stops): the link, the camera or the machine is too slow, and this run is not a "
+                "fair comparison with the simulator", file=sys.stderr,
+            )  # fmt: skip
     if made.sim_score is not None:
         print(f"E = {made.sim_score:.2f} in the simulator from the same start")
         d = made.distance
-        print(f"distance to the simulated trajectory: mean {d.mean():.2f}, max {d.max():.2f}, "
-              f"final {d[-1]:.2f} arena units")  # fmt: skip
+        print(f"distance to the simulated trajectory: mean {d.mean():.2f}, median "
+              f"{np.median(d):.2f}, max {d.max():.2f}, final {d[-1]:.2f} arena units")  # fmt: skip
     print(f"trace:      {made.trace}")
     if made.sim_trace is not None:
         print(f"sim trace:  {made.sim_trace}")
@@ -267,6 +292,7 @@ _FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "al
 
 
 def _faults(items: list[str]) -> dict[str, float]:
+    """The --fault options as numbers, checked (``hal.emulator.Faults.check`` for the link's)."""
     faults = {}
     for item in items:
         key, _, value = item.partition("=")
@@ -281,8 +307,13 @@ def _faults(items: list[str]) -> dict[str, float]:
     return faults
 
 
+def _interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
 def _emulate_gantry(args: argparse.Namespace) -> int:
     import json
+    import signal
     import time
 
     from hal.emulated_camera import EmulatedCamera
@@ -294,8 +325,15 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
     faults = _faults(args.fault)
     ints = {"error", "error_after", "alarm"}
+    for key in ints & set(faults):
+        if faults[key] != int(faults[key]):
+            raise ValueError(f"--fault {key} needs a whole number, got {faults[key]:g}")
+    for key in ("camera_freeze_after", "camera_die_after"):
+        if faults.get(key, 0.0) < 0:
+            raise ValueError(f"--fault {key} must be >= 0 seconds, got {faults[key]:g}")
     serial_faults = Faults(**{k: int(v) if k in ints else v for k, v in faults.items()
                               if not k.startswith("camera_")})  # fmt: skip
+    serial_faults.check()
     t = config.travel
     if min(t.x[0], t.y[0]) < 0:
         raise ValueError(
@@ -340,7 +378,8 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
         config_flag = f" --gantry-config {args.config}" if args.config else ""
         print(f"  sagabot transfer examples/evolved --backend gantry --port {emu.port} "
               f"--camera {camera.url} --calibration {calibration_path}{config_flag}")  # fmt: skip
-        print("Ctrl-C stops the emulator.", flush=True)
+        print("Ctrl-C (or SIGTERM) stops the emulator.", flush=True)
+        signal.signal(signal.SIGTERM, _interrupt)
         while True:
             time.sleep(1.0)
 
@@ -433,6 +472,11 @@ def build_parser() -> argparse.ArgumentParser:
     move.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
     move.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
     move.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
+    move.add_argument(
+        "--on-alarm", choices=("refuse", "unlock", "home"),
+        help="if the gantry is in Alarm at connect (overrides serial.on_alarm_at_start; "
+        "a lost position always needs home)",
+    )  # fmt: skip
     move.set_defaults(run=_transfer)
 
     emulate = commands.add_parser(
@@ -483,6 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import logging
+
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)

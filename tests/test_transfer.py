@@ -173,3 +173,31 @@ def test_the_commands_as_a_user_runs_them(tmp_path):
         output, _ = emulator.communicate(timeout=30)
     assert emulator.returncode == 130, output
     assert "sagabot transfer" in output  # it told the user how to run a controller on it
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["transfer", str(EVOLVED), "--backend", "sim", "--start=25,3,0"],
+         ["--start (25, 3) is 25.18 from the arena centre"]),
+        (["transfer", "no/such/run", "--backend", "sim"], ["no/such/run does not exist"]),
+        (["transfer", str(EVOLVED)], ["--backend gantry needs --port, --camera, --calibration"]),
+        (["transfer", str(EVOLVED), "--start", "1,2"], ["--start must be x,y,heading"]),
+        (["emulate-gantry", "--fault", "drop=2"], ["fault drop is a probability in [0, 1]"]),
+        (["emulate-gantry", "--fault", "alarm_after=3"], ["alarm_after needs alarm"]),
+        (["emulate-gantry", "--fault", "alarm=99"], ["fault alarm must be a GRBL alarm code"]),
+        (["emulate-gantry", "--fault", "speed=3"], ["--fault must be KEY=VALUE"]),
+    ],
+)  # fmt: skip
+def test_bad_command_lines_get_one_clear_error_and_nothing_is_written(
+    argv, words, tmp_path, capsys, monkeypatch
+):
+    from scripts.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    for word in words:
+        assert word in error
+    assert "Traceback" not in error
+    assert not (tmp_path / "out").exists()
