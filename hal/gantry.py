@@ -276,6 +276,11 @@ class GantryBackend(Backend):
                 "(sagabot transfer --on-alarm home)."
             )
         log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
+        if action == "unlock" and not self._alarms:
+            log.warning(
+                "gantry: unlocking a lock of unknown cause: machine positions, and so the soft "
+                "limits, are only as good as where the head was at power-up; home it if unsure"
+            )
         if action == "home":
             self._send(b"$H\n")
             try:
