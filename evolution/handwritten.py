@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from hal.api import Sensors
+from hal.drive import wrap_angle
 
 #: Eye settings the controller was written for: eyes 30 degrees either side of the midline,
 #: 72 degrees acceptance angle (wide enough to see floor and ceiling across the arena).
@@ -58,7 +59,7 @@ def pose_oracle(poses: np.ndarray) -> np.ndarray:
     """
     x, y, heading = poses[:, 0], poses[:, 1], poses[:, 2]
     distance = np.hypot(x, y)
-    error = np.angle(np.exp(1j * (np.arctan2(-y, -x) - heading)))
+    error = wrap_angle(np.arctan2(-y, -x) - heading)
     turn = np.clip(ORACLE_TURN_GAIN * error, -1.0, 1.0)
     forward = np.where(
         np.abs(error) < ORACLE_AIM, np.clip(distance / ORACLE_SLOWDOWN, 0.0, 1.0), 0.0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import json
 import logging
 import os
 import textwrap
@@ -206,6 +207,9 @@ class TransferReport:
     sim_trace: Path | None
     plot: Path
     summary: Path
+    details: dict[str, object]
+    """What ``summary`` holds: E, the distances, and a hardware backend's late timesteps and
+    watchdog stops."""
 
 
 def transfer(
@@ -299,10 +303,8 @@ def transfer(
     plot = plot_transfer(out / "trajectory.png", trajectories, title=title, dt=backend.control_dt)
     path = write_text(out / "transfer.json", _json(summary))
     return TransferReport(made.score, made.trace.steps, sim_score, distance, made.path, sim_path,
-                          plot, path)  # fmt: skip
+                          plot, path, summary)  # fmt: skip
 
 
 def _json(data: dict[str, object]) -> str:
-    import json
-
     return json.dumps(data, indent=2) + "\n"

@@ -20,6 +20,11 @@ _WHISKERS = ("FRW", "BRW", "BLW", "FLW")
 CONTACT_SLACK = 0.02
 
 
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Angles (radians, any shape) wrapped into (-pi, pi]."""
+    return np.angle(np.exp(1j * np.asarray(angle)))
+
+
 def yaw_rate(motors: np.ndarray, config: WorldConfig) -> np.ndarray:
     """(N,) turning rates, radians per second (counter-clockwise), of (N, 2) wheel commands."""
     speeds = np.clip(motors, -1.0, 1.0) * config.top_speed
@@ -39,7 +44,7 @@ def step_pose(poses: np.ndarray, motors: np.ndarray, dt: float, config: WorldCon
         [
             x + chord * np.cos(mid),
             y + chord * np.sin(mid),
-            np.angle(np.exp(1j * (heading + dtheta))),
+            wrap_angle(heading + dtheta),
         ]
     )
     return keep_inside(moved)
@@ -60,7 +65,7 @@ def touch(poses: np.ndarray, config: WorldConfig) -> np.ndarray:
     out = np.zeros((len(poses), 6), dtype=np.uint8)
     # The body meets the wall on the ray from the centre through the robot.
     touching = r >= MAX_CENTRE_DISTANCE - CONTACT_SLACK
-    contact = np.angle(np.exp(1j * (np.arctan2(y, x) - heading)))
+    contact = wrap_angle(np.arctan2(y, x) - heading)
     out[:, 0] = touching & (np.abs(contact) <= config.bumper_half_arc)
     out[:, 1] = touching & (np.pi - np.abs(contact) <= config.bumper_half_arc)
     reach = ROBOT_RADIUS + config.whisker_length

@@ -39,7 +39,7 @@ import serial
 from hal import grbl
 from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
-from hal.drive import step_pose, touch, yaw_rate
+from hal.drive import step_pose, touch, wrap_angle, yaw_rate
 from hal.gantry_config import GantryConfig
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 from model.rig import Calibration, CalibrationError, photo_from_frame
@@ -509,15 +509,18 @@ class GantryBackend(Backend):
                    faults=faults)  # fmt: skip
         return self._status
 
-    def _fresh_status(self) -> grbl.Status:
-        if time.monotonic() - self._status_time > STATUS_MAX_AGE or self._status is None:
-            return self._poll()
-        return self._status
-
-    def _measured(self) -> np.ndarray:
-        """(3,) measured machine X, Y, A."""
-        mpos = self._fresh_status().mpos
+    def _measured(self, max_age: float = STATUS_MAX_AGE) -> np.ndarray:
+        """(3,) measured machine X, Y, A, from a status report at most ``max_age`` s old."""
+        status = self._status
+        if status is None or time.monotonic() - self._status_time > max_age:
+            status = self._poll()
+        mpos = status.mpos
         return np.array([mpos[0], mpos[1], mpos[3]])
+
+    def _arena_pose(self, machine: np.ndarray) -> np.ndarray:
+        """(3,) arena x, y and wrapped heading of machine X, Y, A."""
+        x, y, heading = self.config.mapping.to_arena(machine)
+        return np.array([x, y, wrap_angle(heading)])
 
     def _watch(self) -> None:
         """The watchdog: no step() for ``motion.watchdog`` seconds cancels the jog."""
@@ -584,8 +587,8 @@ class GantryBackend(Backend):
         mapping = self.config.mapping
         current = float(mapping.to_arena(now)[2])
         if abs(current) > PAN_UNWIND:
-            current = float(np.angle(np.exp(1j * current)))  # unwind a wound-up pan
-        heading = current + float(np.angle(np.exp(1j * (pose[2] - current))))
+            current = float(wrap_angle(current))  # unwind a wound-up pan
+        heading = current + float(wrap_angle(pose[2] - current))
         target = np.round(mapping.to_machine(pose[:2], heading), 3)
         jog_lines(now, target[None], 1.0, self.config)  # the soft-limit check, nothing sent
         xy = float(np.hypot(*(target[:2] - now[:2])))
@@ -594,10 +597,9 @@ class GantryBackend(Backend):
         seconds = max(xy / m.move_feed, da / m.pan_feed) * 60.0
         feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else m.move_feed
         if xy > ARRIVED or da > ARRIVED:
-            words = " ".join(f"{a}{v:.3f}" for a, v in zip("XYA", target, strict=True))
-            self._send(f"$J=G53 {words} F{feed:.1f}\n".encode("ascii"))
+            self._send(grbl.jog_to(*target, feed=feed))
             deadline = time.monotonic() + 2.0 * seconds + 2.0
-            while np.abs(self._poll_machine() - target).max() > ARRIVED or (
+            while np.abs(self._measured(max_age=0.0) - target).max() > ARRIVED or (
                 self._status.state != "Idle"
             ):
                 if time.monotonic() > deadline:
@@ -614,10 +616,6 @@ class GantryBackend(Backend):
         self._was_reset = True
         self._tick = time.monotonic()
         self._step_end = self._tick
-
-    def _poll_machine(self) -> np.ndarray:
-        mpos = self._poll().mpos
-        return np.array([mpos[0], mpos[1], mpos[3]])
 
     def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
         eyes = (float(mount[0]), float(accept[0]))
@@ -652,9 +650,8 @@ class GantryBackend(Backend):
             # The watchdog stopped the head short of its target: carry on from where it is.
             self._stop_and_wait()
             now = self._measured()
-            arena = self.config.mapping.to_arena(now)
-            self._commanded = np.array([arena[0], arena[1], np.angle(np.exp(1j * arena[2]))])
-            self._heading = float(arena[2])
+            self._commanded = self._arena_pose(now)
+            self._heading = float(self.config.mapping.to_arena(now)[2])
             self._target = np.round(now, 3)
             self._tripped = False
             self._tick = time.monotonic()
@@ -708,8 +705,7 @@ class GantryBackend(Backend):
         return Sensors(tactile=touch(pose, self.world), photo=photo[None])
 
     def _pose_now(self) -> np.ndarray:
-        arena = self.config.mapping.to_arena(self._measured())
-        return np.array([[arena[0], arena[1], np.angle(np.exp(1j * arena[2]))]])
+        return self._arena_pose(self._measured())[None]
 
     def _pose(self) -> np.ndarray:
         self._raise_fault()

@@ -12,12 +12,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
-from pathlib import Path
 
 import numpy as np
 
 from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
+from model.tomlfile import load_toml
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
@@ -140,17 +139,7 @@ class GantryConfig:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GantryConfig:
         """Read a gantry configuration file; missing keys take the defaults."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as error:
-            raise GantryConfigError(f"cannot read the gantry config {path}: {error}") from error
-        except tomllib.TOMLDecodeError as error:
-            raise GantryConfigError(f"{path} is not valid TOML: {error}") from error
-        try:
-            return cls.from_dict(data)
-        except GantryConfigError as error:
-            raise GantryConfigError(f"{path}: {error}") from error
+        return load_toml(path, cls.from_dict, GantryConfigError, "gantry config")
 
     @classmethod
     def from_dict(cls, data: dict) -> GantryConfig:

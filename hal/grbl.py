@@ -226,6 +226,17 @@ def jog_line(dx: float, dy: float, da: float, feed: float) -> bytes:
     return ("$J=G91 " + " ".join(words) + f" F{feed:.1f}\n").encode("ascii")
 
 
+def jog_to(x: float, y: float, a: float, feed: float) -> bytes:
+    """An absolute jog in machine coordinates ``$J=G53 X.. Y.. A.. F..\n`` (mm, mm, degrees,
+    mm/min), every axis given. Values are rounded to 0.001."""
+    for name, value in (("x", x), ("y", y), ("a", a), ("feed", feed)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    if feed <= 0:
+        raise ValueError(f"feed must be > 0 mm/min, got {feed!r}")
+    return f"$J=G53 X{x:.3f} Y{y:.3f} A{a:.3f} F{feed:.1f}\n".encode("ascii")
+
+
 class CharacterCounter:
     """GRBL's character-counting stream: the bytes of lines sent and not yet answered must stay
     within the device's RX buffer; each ok or error answers the oldest line.

@@ -36,7 +36,6 @@ import dataclasses
 import json
 import math
 import os
-import tomllib
 from pathlib import Path
 
 import mujoco
@@ -55,6 +54,7 @@ from model.camera import (
 )
 from model.config import ARENA_RADIUS, EYE_HEIGHT, WALL_HEIGHT, WorldConfig
 from model.mjcf import build_mjcf, set_wall_height
+from model.tomlfile import load_toml
 
 #: Pixels a sample must keep from the edge of its view's crop.
 EDGE_MARGIN_PX = 1.0
@@ -172,17 +172,7 @@ class Calibration:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
         """Read a calibration file (format in the module docstring)."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as error:
-            raise CalibrationError(f"cannot read the calibration file {path}: {error}") from error
-        except tomllib.TOMLDecodeError as error:
-            raise CalibrationError(f"{path} is not valid TOML: {error}") from error
-        try:
-            return cls.from_dict(data)
-        except CalibrationError as error:
-            raise CalibrationError(f"{path}: {error}") from error
+        return load_toml(path, cls.from_dict, CalibrationError, "calibration file")
 
     @classmethod
     def from_dict(cls, data: dict) -> Calibration:

@@ -263,9 +263,7 @@ def _transfer(args: argparse.Namespace) -> int:
         )  # fmt: skip
     print(f"E = {made.score:.2f} over {made.steps} steps on {args.backend}")
     if args.backend == "gantry":
-        import json
-
-        stats = json.loads(made.summary.read_text())
+        stats = made.details
         print(f"control timesteps that ran late: {stats['overruns']}; "
               f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
         if stats["overruns"] or stats["watchdog_trips"]:
