@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 GL_PACKAGES := libegl1 libgl1-mesa-dri libopengl0
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test bench setup system
+.PHONY: demo test test-busy bench setup system
 
 # The main job: a short evolution (three populations, 20 generations, a few minutes) whose
 # lines show fitness rising, then the best controller on fresh trials, with its video. It starts
@@ -22,6 +22,11 @@ test: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest -q
+
+# The suite beside a mixed load of two processes per core (720p video decoding, software-OpenGL
+# rendering, busy-waiting and CPU-bound work: tests/busyload.py), as on a laptop that is busy.
+test-busy: setup
+	$(BIN)/python -m tests.busyload -- $(BIN)/python -m pytest -q
 
 bench: setup
 	$(BIN)/sagabot bench world

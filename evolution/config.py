@@ -11,13 +11,13 @@ run directory.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 import types
 import typing
 from pathlib import Path
 
 from evolution.evaluate import TrialConditions
+from evolution.fitness import FitnessParams
 from evolution.network import NetworkParams
 from evolution.saga import SagaParams
 
@@ -56,18 +56,6 @@ class GenotypeParams:
                 f"genotype.initial_bits must be >= {MIN_INITIAL_BITS} (12 + 2 unit markers), "
                 f"got {self.initial_bits}"
             )
-
-
-@dataclasses.dataclass(frozen=True)
-class FitnessParams:
-    s: float = 16.0
-    """*paper*: the scale factor of E."""
-    normalised: bool = True
-    """Divide |r| by 18 first (see PAPER_NOTES.md); false: raw arena units."""
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.s) and self.s > 0):
-            raise ConfigError(f"fitness.s must be a positive number, got {self.s}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from evolution.fitness import step_scores
+from evolution.fitness import PAPER_FITNESS, FitnessParams
 from evolution.genotype import Genotype, decode
 from evolution.network import NetworkBatch, NetworkParams
 from evolution.trial import near_wall_poses, run_trial
@@ -97,7 +97,7 @@ def evaluate(
     steps: int = STEPS,
     params: NetworkParams | None = None,
     backend: Backend | None = None,
-    score_kwargs: dict[str, object] | None = None,
+    fitness: FitnessParams | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
     """(P, T) trial scores E of P genotypes under their draws.
@@ -108,7 +108,7 @@ def evaluate(
       steps: control timesteps per trial.
       params: the network constants.
       backend: N = P x T robots to run on (made, and closed, here if None).
-      score_kwargs: options of ``fitness.step_scores`` (s, normalised).
+      fitness: the constants of E (the run's ``config.fitness``); None: the paper's.
       progress: called as progress(t, steps) before each timestep.
     """
     p, t = draws.wall_heights.shape
@@ -132,12 +132,12 @@ def evaluate(
             lambda s: nets.step(s.tactile, s.photo),
             steps,
             on_step=None if progress is None else lambda step, _s: progress(step, steps),
+            fitness=PAPER_FITNESS if fitness is None else fitness,
         )
     finally:
         if backend is None:
             robots.close()
-    distance = np.hypot(trace.poses[1:, :, 0], trace.poses[1:, :, 1])
-    return step_scores(distance, **(score_kwargs or {})).sum(axis=0).reshape(p, t)
+    return trace.score.reshape(p, t)
 
 
 def fitness(scores: np.ndarray) -> np.ndarray:

@@ -1,10 +1,13 @@
-"""Where evaluation runs: in this process, or split across a local process pool.
+"""Where evaluation runs: in this process, split across a local process pool, or on Ray.
 
 Evaluation is the only heavy part of a generation. An executor takes the genotypes and their
 trial draws and returns the (P, T) scores; since every robot's noise is its own and the draws
 are made before the split, the scores are identical whatever the executor or worker count
 (tests/test_executor.py). Workers are sent only genotypes (as JSON-able data) and draws; each
 builds its own world.
+
+Executors are context managers: leaving the ``with`` block, however it ends, closes them (their
+worker processes, a Ray cluster they started).
 """
 
 from __future__ import annotations
@@ -14,14 +17,20 @@ import ctypes
 import itertools
 import multiprocessing
 import os
+import secrets
+import shutil
 import signal
+import socket
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from pathlib import Path
+from typing import Protocol, Self
 
 import numpy as np
 
 from evolution.evaluate import TrialDraws, evaluate
+from evolution.fitness import FitnessParams
 from evolution.genotype import Genotype
 from evolution.network import NetworkParams
 from hal.sim import SimBackend
@@ -46,7 +55,7 @@ def _evaluate_chunk(
     draws: TrialDraws,
     steps: int,
     params: NetworkParams,
-    score_kwargs: dict[str, object],
+    fitness: FitnessParams | None,
     nthread: int,
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
@@ -56,7 +65,7 @@ def _evaluate_chunk(
         _WORLDS[n] = SimBackend(n, nthread=nthread)
     return evaluate(
         individuals, draws, steps=steps, params=params, backend=_WORLDS[n],
-        score_kwargs=score_kwargs,
+        fitness=fitness,
     )  # fmt: skip
 
 
@@ -70,11 +79,17 @@ class Executor(Protocol):
         *,
         steps: int,
         params: NetworkParams,
-        score_kwargs: dict[str, object],
+        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray: ...
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release what it holds (processes, a cluster it started); safe to call again."""
+
+    def __enter__(self) -> Self: ...
+
+    def __exit__(self, *exc: object) -> None:
+        """Close, whatever ended the block."""
 
 
 class LocalExecutor:
@@ -114,7 +129,7 @@ class LocalExecutor:
         *,
         steps: int,
         params: NetworkParams,
-        score_kwargs: dict[str, object],
+        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray:
         """(P, T) scores of the genotypes under their draws."""
@@ -124,7 +139,7 @@ class LocalExecutor:
                 self._worlds[n] = SimBackend(n)
             return evaluate(
                 genotypes, draws, steps=steps, params=params, backend=self._worlds[n],
-                score_kwargs=score_kwargs, progress=progress,
+                fitness=fitness, progress=progress,
             )  # fmt: skip
         if self._pool is None:
             # spawn: the workers start clean, without this process's MuJoCo threads, and are
@@ -143,7 +158,7 @@ class LocalExecutor:
                 draws.chunk(start, stop),
                 steps,
                 params,
-                score_kwargs,
+                fitness,
                 1,
             )
             for start, stop in itertools.pairwise(bounds)
@@ -155,6 +170,10 @@ class LocalExecutor:
 #: Individuals per Ray task: 15 x 8 trials = 120 robots, about a second of work, far above
 #: Ray's per-task overhead of about a millisecond.
 RAY_CHUNK = 15
+#: Seconds to wait for a cluster's head to accept a connection before calling it absent (Ray's
+#: own connection attempt retries for about 40 s before it gives up).
+RAY_CONNECT_TIMEOUT = 10.0
+_TOKEN = "RAY_AUTH_TOKEN"
 
 
 class RayExecutor:
@@ -163,8 +182,13 @@ class RayExecutor:
     scores cross the wire.
 
     Args:
-      address: a running cluster's address (``ray start --head`` prints it); None starts a
-        local one.
+      address: a running cluster's head as HOST:PORT (``ray start --head`` prints it), joined
+        with this machine's Ray token (``RAY_AUTH_TOKEN``, the file ``RAY_AUTH_TOKEN_PATH``
+        names, or ~/.ray/auth_token). None starts a local cluster for this executor alone: its
+        token is made afresh and lives only in this process's environment, which the
+        cluster's processes inherit (``ray.init()`` would write one to ~/.ray/auth_token), and
+        its Ray temp dir is a new one (not /tmp/ray, where a cluster of the user's may live);
+        :meth:`close` stops its processes and removes both.
       chunk: individuals per task.
     """
 
@@ -177,12 +201,53 @@ class RayExecutor:
             raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
         self._ray = ray
         self.chunk = chunk
+        self._actors: list[object] = []
+        self._temp_dir: str | None = None
+        self._own_token = False  # whether RAY_AUTH_TOKEN holds our local cluster's token
+        self._token_before: str | None = None  # and what it held before
         self._owns_connection = not ray.is_initialized()
-        if self._owns_connection:
-            ray.init(address=address, include_dashboard=False, logging_level="ERROR")
-        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        worker = ray.remote(num_cpus=1)(_RayWorker)
-        self._actors = [worker.remote() for _ in range(cpus)]
+        try:
+            if self._owns_connection and address is None:
+                self._start_local_cluster()
+            elif self._owns_connection:
+                self._connect(address)
+            cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+            worker = ray.remote(num_cpus=1)(_RayWorker)
+            self._actors = [worker.remote() for _ in range(cpus)]
+        except BaseException:
+            self.close()
+            raise
+
+    def _start_local_cluster(self) -> None:
+        self._token_before = os.environ.get(_TOKEN)
+        self._own_token = True
+        os.environ[_TOKEN] = secrets.token_hex(32)
+        _reload_ray_token()
+        self._temp_dir = tempfile.mkdtemp(
+            prefix="sagabot-ray-", dir=os.environ.get("RAY_TMPDIR") or None
+        )
+        self._ray.init(
+            address="local", include_dashboard=False, logging_level="ERROR",
+            _temp_dir=os.path.abspath(self._temp_dir),
+        )  # fmt: skip
+
+    def _connect(self, address: str) -> None:
+        _check_head_answers(address)
+        _reload_ray_token()  # the token in the environment now, not one cached before
+        try:
+            self._ray.init(address=address, logging_level="ERROR")
+        except self._ray.exceptions.AuthenticationError as error:
+            raise ConnectionError(_token_problem(address, error)) from error
+        except ConnectionError as error:
+            cause = error.__cause__
+            if "No node info found" in str(cause):  # Ray found no raylet of this machine's
+                raise ConnectionError(
+                    f"this machine is not a node of the Ray cluster at {address}, and a Ray "
+                    "driver must run on one: run sagabot on the head, or join this machine "
+                    f"first with `ray start --address={address}`"
+                ) from error
+            said = f"{error} ({cause})" if cause else str(error)
+            raise ConnectionError(f"cannot join the Ray cluster at {address}: {said}") from error
 
     def evaluate(
         self,
@@ -191,7 +256,7 @@ class RayExecutor:
         *,
         steps: int,
         params: NetworkParams,
-        score_kwargs: dict[str, object],
+        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray:
         """(P, T) scores of the genotypes under their draws."""
@@ -203,18 +268,89 @@ class RayExecutor:
                 draws.chunk(start, start + self.chunk),
                 steps,
                 params,
-                score_kwargs,
+                fitness,
             )
             for i, start in enumerate(starts)
         ]
         return np.concatenate(self._ray.get(futures))
 
     def close(self) -> None:
-        for actor in self._actors:
-            self._ray.kill(actor)
-        self._actors = []
-        if self._owns_connection and self._ray.is_initialized():
-            self._ray.shutdown()
+        """Kill the actors; leave the cluster this executor joined, or stop the local one it
+        started (waiting for its processes to exit) and remove its temp dir and token. Safe to
+        call again."""
+        ray = self._ray
+        actors, self._actors = self._actors, []
+        try:
+            if ray.is_initialized():
+                for actor in actors:
+                    ray.kill(actor)
+        finally:
+            try:
+                if self._owns_connection:
+                    self._owns_connection = False
+                    ray.shutdown(wait_for_processes=True)
+            finally:
+                if self._own_token:
+                    self._own_token = False
+                    if self._token_before is None:
+                        os.environ.pop(_TOKEN, None)
+                    else:
+                        os.environ[_TOKEN] = self._token_before
+                    _reload_ray_token()
+                if self._temp_dir is not None:
+                    shutil.rmtree(self._temp_dir, ignore_errors=True)
+                    self._temp_dir = None
+
+    def __enter__(self) -> RayExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _reload_ray_token() -> None:
+    """Make Ray read its token afresh: its loader keeps the first token it finds, and the
+    environment may name another since (a local cluster's own token, a test's)."""
+    from ray._raylet import AuthenticationTokenLoader
+
+    AuthenticationTokenLoader.instance().reset_cache()
+
+
+def _check_head_answers(address: str) -> None:
+    """Fail at once, with what to do, where nothing listens at HOST:PORT."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "://" in address:
+        return  # not HOST:PORT: Ray's own checks apply
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), RAY_CONNECT_TIMEOUT).close()
+    except OSError as error:
+        raise ConnectionError(
+            f"no Ray cluster answers at {address} ({error.strerror or error}): start its head "
+            f"with `ray start --head --port={port}` on {host}, or give the HOST:PORT that "
+            "`ray start --head` printed"
+        ) from error
+
+
+def _token_problem(address: str, error: Exception) -> str:
+    """What went wrong with this machine's Ray token for the cluster at ``address``, and where
+    the head's token goes, for each place Ray looks (first found wins)."""
+    head_token = "the head's token (`ray get-auth-token` on the head)"
+    default = Path.home() / ".ray" / "auth_token"
+    path = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    if os.environ.get(_TOKEN):
+        source, fix = _TOKEN, f"set {_TOKEN} to {head_token}, or unset it"
+    elif path:
+        source, fix = f"RAY_AUTH_TOKEN_PATH={path}", f"put {head_token} in {path}"
+    elif default.is_file():
+        source, fix = str(default), f"put {head_token} in {default}"
+    else:
+        return (
+            f"no Ray token on this machine to join the cluster at {address} (neither "
+            f"{_TOKEN}, RAY_AUTH_TOKEN_PATH nor {default}): put {head_token} in {default} "
+            "(mode 600), or in a file that RAY_AUTH_TOKEN_PATH names"
+        )
+    said = getattr(error, "message", str(error)).rstrip(".")
+    return f"cannot join the Ray cluster at {address} with the token from {source} ({said}): {fix}"
 
 
 class _RayWorker:

@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from evolution.config import ExperimentConfig, load_config
 from evolution.evaluate import TrialConditions, draw_trials, network_keys
-from evolution.fitness import step_scores
+from evolution.fitness import pose_scores
 from evolution.genotype import Genotype, decode
 from evolution.network import FIRST_HIDDEN, NetworkBatch
 from hal.api import TACTILE_ORDER
@@ -95,9 +95,7 @@ def replay(
         recorder.record()
         video = write_trial_video(out / "replay.webm", recorder)
     poses_array = np.stack(poses)
-    distance = np.hypot(poses_array[1:, :, 0], poses_array[1:, :, 1])
-    fit = config.fitness
-    scores = step_scores(distance, s=fit.s, normalised=fit.normalised).sum(axis=0)
+    scores = pose_scores(poses_array[1:], config.fitness).sum(axis=0)
     trajectory = plot_trajectory(
         out / "trajectory.png",
         [poses_array[:, k] for k in range(trials)],

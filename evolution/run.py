@@ -73,6 +73,17 @@ def start_states(config: ExperimentConfig) -> list[PopulationState]:
     return states
 
 
+def refuse_existing_run(directory: str | Path) -> None:
+    """Raise RunError if ``directory`` already holds a run, which a fresh run never overwrites:
+    :class:`Experiment` checks this, and a caller can too before it starts an executor."""
+    directory = Path(directory)
+    if (directory / CHECKPOINT).exists():
+        raise RunError(
+            f"{directory} already holds a run; resume it with --resume {directory}, or choose "
+            "another directory"
+        )
+
+
 class Experiment:
     """An experiment in its run directory: start it fresh or resume it, then run generations.
 
@@ -99,11 +110,7 @@ class Experiment:
             self.config, self.states = self._load()
             self.best = self._read_best()
         else:
-            if (self.directory / CHECKPOINT).exists():
-                raise RunError(
-                    f"{self.directory} already holds a run; resume it with --resume "
-                    f"{self.directory}, or choose another directory"
-                )
+            refuse_existing_run(self.directory)
             self.config = config
             self.states = start_states(config)
             self.directory.mkdir(parents=True, exist_ok=True)
@@ -209,7 +216,7 @@ class Experiment:
             _concatenate(draws),
             steps=c.trials.steps,
             params=c.network,
-            score_kwargs={"s": c.fitness.s, "normalised": c.fitness.normalised},
+            fitness=c.fitness,
             progress=self._progress,
         )
         p = c.saga.population

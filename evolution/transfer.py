@@ -1,21 +1,23 @@
 """Taking an evolved controller to another backend (the gantry) and comparing it with the
 simulator: the same genotype, from the same start pose, with the same network noise.
 
-The trace (pose, sensors, motors and every unit's activity per control timestep) is rewritten
-atomically after every step, so a run that fails (a device fault, a dead camera, Ctrl-C) keeps
-everything up to its last completed step.
+The trace (pose, sensors, motors, score and every unit's activity per control timestep) grows by
+one row per step, each written in one piece and flushed to the operating system at once, so a run
+that fails (a device fault, a dead camera, Ctrl-C) or is killed keeps every completed step and no
+partial row. Appending, not rewriting the whole file atomically, keeps the time a step spends on
+its trace constant, out of the gantry's watchdog budget.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
-import io
 import json
 import logging
 import os
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +26,13 @@ from matplotlib.figure import Figure
 
 from evolution.config import ExperimentConfig
 from evolution.evaluate import network_keys
-from evolution.fitness import step_scores
+from evolution.fitness import pose_scores
 from evolution.genotype import Genotype, decode
 from evolution.network import FIRST_HIDDEN, NetworkBatch
 from evolution.replay import UNIT_NAMES
-from hal.api import TACTILE_ORDER, Backend
-from model.atomic import atomic_path, write_text
+from evolution.trial import TRACE_COLUMNS
+from hal.api import Backend
+from model.atomic import atomic_path, fsync_directory, write_text
 from model.render import draw_trajectories
 
 log = logging.getLogger(__name__)
@@ -46,7 +49,8 @@ DPI = 110
 class TransferTrace:
     """One robot's run, step by step: grows as the run goes.
 
-    Row t: the sensors read and motors given at step t (from 1), and the pose after it.
+    Row t: the sensors read and motors given at step t (from 1), the pose after it and that
+    pose's score under the run's fitness.
     """
 
     unit_names: tuple[str, ...]
@@ -56,38 +60,62 @@ class TransferTrace:
     photo: list[np.ndarray] = dataclasses.field(default_factory=list)
     motors: list[np.ndarray] = dataclasses.field(default_factory=list)
     activity: list[np.ndarray] = dataclasses.field(default_factory=list)
+    scores: list[float] = dataclasses.field(default_factory=list)
 
     @property
     def steps(self) -> int:
         return len(self.poses)
 
+    @property
+    def score(self) -> float:
+        """E over the steps run."""
+        return float(sum(self.scores))
+
     def trajectory(self) -> np.ndarray:
         """(steps + 1, 3) the start pose and the pose after each step."""
         return np.stack([self.start, *self.poses])
 
-    def scores(self, config: ExperimentConfig) -> np.ndarray:
-        poses = self.trajectory()[1:]
-        fit = config.fitness
-        return step_scores(np.hypot(poses[:, 0], poses[:, 1]), s=fit.s, normalised=fit.normalised)
+    def header(self) -> list[str]:
+        """The trace CSV's column names."""
+        return [*TRACE_COLUMNS, *self.unit_names]
 
-    def to_csv(self, config: ExperimentConfig) -> str:
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(
-            ["t", "x", "y", "heading", *TACTILE_ORDER, "photo_left", "photo_right",
-             "motor_left", "motor_right", "score", *self.unit_names]
-        )  # fmt: skip
-        scores = self.scores(config) if self.poses else []
-        for t in range(self.steps):
-            writer.writerow(
-                [t + 1, *(f"{v:.6f}" for v in self.poses[t])]
-                + [int(v) for v in self.tactile[t]]
-                + [f"{v:.4f}" for v in self.photo[t]]
-                + [f"{v:.6f}" for v in self.motors[t]]
-                + [f"{scores[t]:.6f}"]
-                + [f"{v:.6f}" for v in self.activity[t]]
-            )
-        return out.getvalue()
+    def row(self, t: int) -> list[object]:
+        """Step ``t``'s (from 0) row of the trace CSV."""
+        return (
+            [t + 1, *(f"{v:.6f}" for v in self.poses[t])]
+            + [int(v) for v in self.tactile[t]]
+            + [f"{v:.4f}" for v in self.photo[t]]
+            + [f"{v:.6f}" for v in self.motors[t]]
+            + [f"{self.scores[t]:.6f}"]
+            + [f"{v:.6f}" for v in self.activity[t]]
+        )
+
+
+@contextlib.contextmanager
+def _appended_csv(
+    path: str | os.PathLike[str], header: list[str]
+) -> Iterator[Callable[[list[object]], None]]:
+    """Create the CSV file ``path`` with ``header`` and yield a function that appends a row.
+
+    Each row goes out in one write, flushed to the operating system before the function returns:
+    a process killed at any moment leaves the header and every appended row, and no partial
+    row. On every path out the file is fsynced (with its directory entry) and closed.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="utf-8", newline="") as file:
+        writer = csv.writer(file, lineterminator="\n")
+
+        def append(row: list[object]) -> None:
+            writer.writerow(row)  # one write() of the whole line into the file's buffer
+            file.flush()
+
+        try:
+            append(header)
+            yield append
+        finally:
+            os.fsync(file.fileno())
+            fsync_directory(path.parent)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,11 +142,12 @@ def run_controller(
     on_step: Callable[[int, TransferTrace], None] | None = None,
 ) -> Transfer:
     """Run ``genotype``'s controller on ``backend`` (one robot) from ``start`` for ``steps``
-    control timesteps, writing the trace to ``trace_path`` after every step.
+    control timesteps, appending each step's row to the trace CSV ``trace_path`` as it ends.
 
     The network's noise comes from ``seed`` (as a trial's does in evaluation), so the same seed
-    gives the same noise on every backend. On any exception the trace so far is kept and the
-    exception propagates (the backend has stopped its motors).
+    gives the same noise on every backend; the scores are E's under ``config.fitness``. On any
+    exception the trace so far is kept and the exception propagates (the backend has stopped
+    its motors).
     """
     if not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
@@ -129,24 +158,27 @@ def run_controller(
     names = tuple(f"u{u}_{name}" for u, name in enumerate(_unit_names(network.n_units)))
     trace = TransferTrace(unit_names=names, start=np.asarray(start, dtype=np.float64).copy())
     path = Path(trace_path)
-    write_text(path, trace.to_csv(config))  # the header: a trace file even if reset fails
-    backend.set_eyes([eyes.mount], [eyes.accept])
-    backend.reset(trace.start[None], wall_heights=wall_height, seeds=seed)
-    for t in range(steps):
-        sensors = backend.read()
-        command = nets.step(sensors.tactile, sensors.photo)
-        backend.drive(command)
-        backend.step()
-        pose = backend.pose()[0]
-        trace.poses.append(pose)
-        trace.tactile.append(sensors.tactile[0].copy())
-        trace.photo.append(sensors.photo[0].copy())
-        trace.motors.append(command[0].copy())
-        trace.activity.append(nets.activity[0, : network.n_units].copy())
-        write_text(path, trace.to_csv(config))
-        if on_step is not None:
-            on_step(t, trace)
-    return Transfer(trace, float(trace.scores(config).sum()), path)
+    # The header goes out first: a trace file even if the reset fails.
+    with _appended_csv(path, trace.header()) as append_row:
+        backend.set_eyes([eyes.mount], [eyes.accept])
+        backend.reset(trace.start[None], wall_heights=wall_height, seeds=seed)
+        for t in range(steps):
+            sensors = backend.read()
+            command = nets.step(sensors.tactile, sensors.photo)
+            backend.drive(command)
+            backend.step()
+            pose = backend.pose()[0]
+            score = float(pose_scores(pose, config.fitness))
+            trace.poses.append(pose)
+            trace.tactile.append(sensors.tactile[0].copy())
+            trace.photo.append(sensors.photo[0].copy())
+            trace.motors.append(command[0].copy())
+            trace.activity.append(nets.activity[0, : network.n_units].copy())
+            trace.scores.append(score)
+            append_row(trace.row(t))
+            if on_step is not None:
+                on_step(t, trace)
+    return Transfer(trace, trace.score, path)
 
 
 def _unit_names(n_units: int) -> list[str]:
@@ -267,7 +299,7 @@ def transfer(
         reason = "interrupted (Ctrl-C)" if isinstance(error, KeyboardInterrupt) else str(error)
         summary.update(steps_done=partial.steps, error=f"{type(error).__name__}: {reason}")
         if partial.steps:
-            summary["score"] = float(partial.scores(config).sum())
+            summary["score"] = partial.score
         trajectories = {label: partial.trajectory()}
         title = f"{label}: stopped after {partial.steps} steps: {str(error)[:70]}"
         plot_transfer(out / "trajectory.png", trajectories, title=title, dt=backend.control_dt)

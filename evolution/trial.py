@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.fitness import step_scores
+from evolution.fitness import PAPER_FITNESS, FitnessParams, pose_scores
 from hal.api import TACTILE_ORDER, Backend, Sensors
 from model.atomic import write_text
 from model.config import WALL_HEIGHT
@@ -27,7 +27,8 @@ class TrialTrace:
       poses: (T + 1, N, 3) x, y, heading before the first step and after each.
       tactile: (T, N, 6) and photo: (T, N, 2): the sensors read at each step.
       motors: (T, N, 2): the wheel commands the controller gave.
-      scores: (T, N): exp(-s (r / 18)^2) of the pose after each step; E is their sum.
+      scores: (T, N): the score of the pose after each step under the trial's
+        ``FitnessParams`` (``fitness.pose_scores``); E is their sum.
     """
 
     poses: np.ndarray
@@ -48,11 +49,13 @@ def run_trial(
     steps: int,
     *,
     on_step: Callable[[int, Sensors], None] | None = None,
+    fitness: FitnessParams = PAPER_FITNESS,
 ) -> TrialTrace:
     """Run ``steps`` control timesteps from the backend's current state (reset it first).
 
     Each step: read the sensors, call ``on_step(t, sensors)`` if given (to record a video
-    frame, say), drive with ``controller(sensors)``, step, read the pose.
+    frame, say), drive with ``controller(sensors)``, step, read the pose. The trace's scores
+    are E's under ``fitness`` (pass the run's ``config.fitness``).
     """
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
@@ -75,7 +78,7 @@ def run_trial(
         tactile=np.stack(tactile),
         photo=np.stack(photo),
         motors=np.stack(motors),
-        scores=step_scores(np.hypot(poses_array[1:, :, 0], poses_array[1:, :, 1])),
+        scores=pose_scores(poses_array[1:], fitness),
     )
 
 

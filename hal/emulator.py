@@ -15,6 +15,7 @@ the port vanishing. "Mid-run" times count from the first jog the device accepts.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
 import os
@@ -41,6 +42,10 @@ AXES = "XYZA"
 TICK = 0.01
 PLANNER_BLOCKS = 15
 _REALTIME = (STATUS_QUERY, FEED_HOLD, CYCLE_START, SOFT_RESET, JOG_CANCEL)
+#: How many of the newest received lines, and of the newest real-time bytes, the emulator keeps
+#: for inspection (``lines``, ``realtime``): about four minutes of a transfer's jogs (four lines
+#: per 0.1 s control timestep), while an emulator left running for days holds under 2 MB of them.
+LOG_LENGTH = 10_000
 
 
 @dataclasses.dataclass
@@ -141,9 +146,10 @@ class GrblEmulator:
         self.hold = False
         self._rx = bytearray()
         self.overflows = 0
-        self.lines: list[str] = []
-        #: (time, byte) of every real-time byte received.
-        self.realtime: list[tuple[float, bytes]] = []
+        self._lines: collections.deque[str] = collections.deque(maxlen=LOG_LENGTH)
+        self._realtime: collections.deque[tuple[float, bytes]] = collections.deque(
+            maxlen=LOG_LENGTH
+        )
         #: When the machine last moved (time.monotonic()), or None.
         self.last_moving: float | None = None
         #: When the run began: the first jog accepted.
@@ -189,6 +195,23 @@ class GrblEmulator:
         ALARM:3 if it was moving."""
         with self._lock:
             self._soft_reset()
+
+    @property
+    def lines(self) -> list[str]:
+        """The newest ``LOG_LENGTH`` lines received (stripped, upper case), oldest first.
+
+        A copy taken under the device's lock: the device appends as it runs, and a deque
+        iterated while it grows raises RuntimeError.
+        """
+        with self._lock:
+            return list(self._lines)
+
+    @property
+    def realtime(self) -> list[tuple[float, bytes]]:
+        """(time.monotonic(), byte) of the newest ``LOG_LENGTH`` real-time bytes received,
+        oldest first; a copy, as ``lines``."""
+        with self._lock:
+            return list(self._realtime)
 
     @property
     def moving(self) -> bool:
@@ -291,7 +314,7 @@ class GrblEmulator:
             for byte in data:
                 b = bytes([byte])
                 if b in _REALTIME:
-                    self.realtime.append((time.monotonic(), b))
+                    self._realtime.append((time.monotonic(), b))
                 if b == STATUS_QUERY:
                     self._write(self.status_report().encode("ascii") + b"\r\n")
                 elif b == FEED_HOLD:
@@ -345,7 +368,7 @@ class GrblEmulator:
             line = raw.decode("ascii", "replace").strip().upper()
             if not line:
                 continue
-            self.lines.append(line)
+            self._lines.append(line)
             f = self.faults
             if f.error is not None and self._lines_answered >= f.error_after:
                 answer = f"error:{f.error}"

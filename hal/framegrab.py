@@ -19,6 +19,10 @@ Sources:
 Faults: a source that gives no frame for ``stall_timeout`` seconds is released and reopened, as
 often as it takes (``reconnects`` counts the times frames came back on a reopened capture); one
 that gives no frame for ``dead_after`` seconds is dead for good, and ``read`` raises ``HalFault``.
+That verdict needs evidence: an attempt to open or read the source that began after the
+``dead_after`` seconds had passed, and failed. So a process that was stopped, or a reader thread
+that was not run, for longer than ``dead_after`` does not condemn a camera that works: its next
+read decides.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import re
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -60,7 +65,8 @@ class Frame:
     Attributes:
       image: (H, W, 3) uint8 RGB, read-only (the same array goes to every reader).
       index: 1, 2, 3, ...: the frames this grabber grabbed, counted across reconnects.
-      time: ``time.monotonic()`` when it was grabbed, seconds.
+      time: when it was grabbed, seconds on the grabber's clock (``time.monotonic()`` unless
+        given another).
     """
 
     image: np.ndarray
@@ -80,7 +86,9 @@ class FrameGrabber:
         Failed reads before that are retried on the same capture: one bad frame is no reason to
         reconnect.
       dead_after: seconds without a frame after which the camera counts as dead, >=
-        ``stall_timeout``.
+        ``stall_timeout``, once an attempt begun after that has failed too.
+      clock: the time of day in seconds, monotonic; every interval above is measured on it.
+        Tests give their own to make time jump.
 
     Raises:
       HalFault: no frame within ``open_timeout`` (everything is released first).
@@ -95,6 +103,7 @@ class FrameGrabber:
         read_timeout: float = DEFAULT_READ_TIMEOUT,
         stall_timeout: float = DEFAULT_STALL_TIMEOUT,
         dead_after: float = DEFAULT_DEAD_AFTER,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if isinstance(source, os.PathLike):
             source = os.fspath(source)
@@ -126,17 +135,20 @@ class FrameGrabber:
         self._read_timeout = float(read_timeout)
         self._stall_timeout = float(stall_timeout)
         self._dead_after = float(dead_after)
+        self._clock = clock
 
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._latest: Frame | None = None
         self._last_read = 0  # the index of the last frame read() returned
-        self._last_frame_time = time.monotonic()
+        self._last_frame_time = clock()
         self._attempts = 0  # open attempts since the last frame
         self._last_error = "none yet"
         self._fatal: str | None = None  # why the first open can never succeed (a file)
         self._dead: str | None = None  # the HalFault message, once dead
         self._closed = False
+        #: When the reader entered the OpenCV call it is in, or None between calls.
+        self._in_call_since: float | None = None
         self.reconnects = 0
 
         self._thread = threading.Thread(target=self._run, name=f"framegrab {source!r}", daemon=True)
@@ -187,20 +199,16 @@ class FrameGrabber:
                 if frame is not None and frame.index > after:
                     self._last_read = frame.index
                     return frame
-                now = time.monotonic()
-                # Checked here too: the reader thread may be stuck inside OpenCV.
-                self._mark_dead_if_silent(now)
                 if self._dead is not None:
                     raise HalFault(self._dead)
-                left = start + timeout - now
+                left = start + timeout - time.monotonic()
                 if left <= 0:
                     raise HalTimeout(
                         f"no new frame from camera source {self.source!r} within {timeout:.3g} s "
-                        f"(last frame {now - self._last_frame_time:.2f} s ago, "
-                        f"{self.reconnects} reconnect(s) so far)"
+                        f"(last frame {self._clock() - self._last_frame_time:.2f} s ago, "
+                        f"{self.reconnects} reconnect(s) so far{self._blocked()})"
                     )
-                until_dead = self._last_frame_time + self._dead_after - now
-                self._cond.wait(min(left, max(until_dead, 0.0)))
+                self._cond.wait(left)
 
     def close(self) -> None:
         """Stop the reader thread and release the capture. Safe to call again."""
@@ -224,12 +232,21 @@ class FrameGrabber:
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
-    def _mark_dead_if_silent(self, now: float) -> None:
-        """Declare the camera dead where it gave no frame for ``dead_after``. The caller holds
-        the lock."""
+    def _blocked(self) -> str:
+        """For a timeout's message: how long the reader has been inside one OpenCV call, if
+        that is longer than the read timeout. The caller holds the lock."""
+        since = self._in_call_since
+        if since is None or self._clock() - since <= self._read_timeout:
+            return ""
+        return f"; the reader has been inside one OpenCV call for {self._clock() - since:.1f} s"
+
+    def _judge(self, attempt_began: float) -> None:
+        """After a failed attempt to open or read the source: declare the camera dead where
+        the attempt began ``dead_after`` or more after the last frame. The caller holds the
+        lock."""
         if self._dead is not None or self._latest is None:
             return  # before the first frame, the constructor's open_timeout decides
-        silent = now - self._last_frame_time
+        silent = attempt_began - self._last_frame_time
         if silent >= self._dead_after:
             self._dead = (
                 f"camera source {self.source!r} stayed dead for {silent:.1f} s "
@@ -251,16 +268,19 @@ class FrameGrabber:
         try:
             while not self._stop.is_set():
                 if capture is None:
+                    began = self._call_began()
                     capture = self._open()
+                    self._in_call_since = None
                     if capture is None:
+                        self._failed_attempt(began)
                         if self._fatal is not None or self._stop.wait(backoff):
                             return
                         backoff = min(2 * backoff, REOPEN_BACKOFF[1])
-                        self._check_alive()
                         continue
                     good = 0
                     if self._kind == "file":
                         period = 1.0 / _file_fps(capture.get(cv2.CAP_PROP_FPS))
+                began = self._call_began()
                 try:
                     ok, image = capture.read()
                 except cv2.error as error:
@@ -269,12 +289,13 @@ class FrameGrabber:
                 else:
                     if not ok:
                         self._last_error = "read() gave no frame (read timeout, or stream broke)"
+                self._in_call_since = None
                 if self._stop.is_set():
                     return
                 if ok and image is not None and image.size:
                     if period:
-                        due = max(due + period, time.monotonic())
-                        if self._stop.wait(due - time.monotonic()):
+                        due = max(due + period, self._clock())
+                        if self._stop.wait(due - self._clock()):
                             return
                     self._publish(image, reconnected=lost)
                     good, lost, backoff = good + 1, False, REOPEN_BACKOFF[0]
@@ -286,7 +307,8 @@ class FrameGrabber:
                         capture.release()
                         capture = None
                     continue
-                silent = time.monotonic() - self._last_frame_time
+                self._failed_attempt(began)
+                silent = self._clock() - self._last_frame_time
                 if good == 0:
                     # Opened but gave nothing: try again, later each time.
                     logger.debug("camera source %r: %s", self.source, self._last_error)
@@ -306,7 +328,6 @@ class FrameGrabber:
                     capture, lost = None, True
                 else:
                     self._stop.wait(RETRY_DELAY)
-                self._check_alive()
         finally:
             if capture is not None:
                 capture.release()
@@ -360,7 +381,7 @@ class FrameGrabber:
         else:
             rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
         rgb.flags.writeable = False
-        now = time.monotonic()
+        now = self._clock()
         with self._cond:
             if self._dead is not None:
                 return
@@ -378,9 +399,15 @@ class FrameGrabber:
             self._attempts = 0
             self._cond.notify_all()
 
-    def _check_alive(self) -> None:
+    def _call_began(self) -> float:
+        """Note that the reader enters an OpenCV call now; its start time."""
+        began = self._clock()
+        self._in_call_since = began
+        return began
+
+    def _failed_attempt(self, began: float) -> None:
         with self._cond:
-            self._mark_dead_if_silent(time.monotonic())
+            self._judge(began)
 
 
 def _check_seconds(name: str, value: object, *, allow_zero: bool) -> None:

@@ -12,14 +12,22 @@ Safety, in this code and not only in the firmware:
 
 * no target outside the configured travel or the arena is ever sent (checked before any line of
   a step goes out);
-* a watchdog cancels the jog when no step() arrives for ``motion.watchdog`` seconds, so motion
-  stops within 0.2 s of the last command; the next step continues from where the head stopped;
+* a watchdog cancels the jog when no new step's jogs follow the last ones sent for
+  ``motion.watchdog`` seconds, and never inside a step() (one that waits for room in the device's
+  buffer is still commanding: hal/watchdog.py); the next step continues from where the head
+  stopped;
 * motion is stopped (jog cancel; a feed hold if the head keeps moving) on close(), on every
   exception in the backend's calls (Ctrl-C included), and as soon as the device reports an error
   or an alarm, sends something we cannot parse, resets itself, or the link breaks; the call that
   notices raises :class:`hal.api.HalFault` with the meaning of the code;
 * an alarm is never cleared by us after connect; at connect only as configured
   (``serial.on_alarm_at_start``), and a lost position (ALARM:1 or 3) always needs homing.
+
+Timeouts on a busy computer: a wait for the device (an answer, a status report, room in its
+buffer) times out only once the reader thread has taken in everything the device sent before the
+deadline, so a reader that the operating system did not run for a while is not mistaken for a
+silent device; and a device fault noticed while waiting for a camera frame is the error raised,
+not the camera's timeout.
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
 from hal.drive import step_pose, touch, wrap_angle, yaw_rate
 from hal.gantry_config import GantryConfig
+from hal.watchdog import Watchdog
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 from model.rig import Calibration, CalibrationError, photo_from_frame
 
@@ -61,6 +70,8 @@ QUIET = 0.1
 HOMING_TIMEOUT = 60.0
 #: A reset move has arrived when every axis is within this of its target (mm, degrees).
 ARRIVED = 0.01
+#: Seconds a step's read() waits for a new camera frame, by default.
+CAMERA_TIMEOUT = 1.0
 #: Seconds a stop may take before a feed hold follows the jog cancel, and before giving up.
 STOP_TIMEOUT = 1.0
 #: A reset turns the pan back toward its offset once it has wound up more than this, radians
@@ -68,6 +79,11 @@ STOP_TIMEOUT = 1.0
 PAN_UNWIND = 4 * math.pi
 #: Seconds before the end of a control timestep at which the status is polled.
 _POLL_LEAD = 0.02
+#: Seconds past a deadline that a wait gives the reader thread to take in what the device has
+#: sent; a reader that stays behind for longer is an error of its own.
+READER_GRACE = 5.0
+#: Seconds between checks for a device fault while waiting for a camera frame.
+_FRAME_SLICE = 0.05
 
 
 def plan_step(
@@ -150,7 +166,7 @@ class GantryBackend(Backend):
         calibration: Calibration | str | os.PathLike[str],
         config: GantryConfig | None = None,
         world: WorldConfig | None = None,
-        camera_timeout: float = 1.0,
+        camera_timeout: float = CAMERA_TIMEOUT,
     ) -> None:
         super().__init__(1)
         self.config = GantryConfig() if config is None else config
@@ -182,11 +198,13 @@ class GantryBackend(Backend):
         #: The device's $N settings as read at connect ($$).
         self.machine_settings: dict[int, float] = {}
         self._last_line = time.monotonic()
+        #: When the reader thread last found nothing more to take in from the link: everything
+        #: the device sent before then has been read and acted on.
+        self._drained_at = -math.inf
         self._wco: tuple[float, ...] | None = None
         self._alarms: list[int] = []
         self._connecting = True
-        self._motion_active = False
-        self._last_command = time.monotonic()
+        self._motion_watch = Watchdog(self.config.motion.watchdog)
         self._tripped = False
         self._was_reset = False
         self._frame_index = 0
@@ -344,6 +362,8 @@ class GantryBackend(Backend):
         while not self._threads_stop.is_set():
             try:
                 data = self._link.read(max(1, self._link.in_waiting))
+                checked = time.monotonic()
+                drained = not self._link.in_waiting
             except (serial.SerialException, OSError, TypeError, AttributeError) as error:
                 if not self._threads_stop.is_set():
                     self._link_lost = True
@@ -354,6 +374,10 @@ class GantryBackend(Backend):
                 raw, _, rest = bytes(buffer).partition(b"\n")
                 buffer = bytearray(rest)
                 self._on_line(raw)
+            if drained:
+                with self._cond:
+                    self._drained_at = checked
+                    self._cond.notify_all()
 
     def _on_line(self, raw: bytes) -> None:
         problem = self._classify_line(raw)
@@ -451,6 +475,7 @@ class GantryBackend(Backend):
         """Cancel the jog now (the real-time byte skips the line queue); never raises. The head
         may stop short of the target last sent, so the next step starts from where it is."""
         self._tripped = True
+        self._motion_watch.disarm()
         if self._link_lost or self._link is None:
             return
         with contextlib.suppress(HalFault):
@@ -458,7 +483,8 @@ class GantryBackend(Backend):
 
     def _wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
         """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
-        ``faults``, a fault (raised)."""
+        ``faults``, a fault (raised). The timeout holds only once the reader has taken in what
+        the device sent before it (:meth:`_overdue`)."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while True:
@@ -466,10 +492,27 @@ class GantryBackend(Backend):
                     raise self._fault
                 if ready():
                     return
-                left = deadline - time.monotonic()
-                if left <= 0:
+                if self._overdue(deadline, message):
                     raise HalTimeout(message)
-                self._cond.wait(min(left, 0.05))
+                self._cond.wait(min(max(deadline - time.monotonic(), 0.005), 0.05))
+
+    def _overdue(self, deadline: float, message: str) -> bool:
+        """Whether a wait with this deadline has timed out: the deadline has passed and the
+        reader has drained the link since, so nothing the device said in time is still unread.
+        HalTimeout (naming the reader) if the reader stays behind for ``READER_GRACE``. The
+        caller holds the lock."""
+        now = time.monotonic()
+        if now < deadline:
+            return False
+        if self._drained_at >= deadline or self._link_lost:
+            return True
+        if now >= deadline + READER_GRACE:
+            raise HalTimeout(
+                f"{message}; the gantry's reader thread has not taken in what the device sent for "
+                f"{now - max(self._drained_at, deadline - READER_GRACE):.1f} s: is this computer "
+                "overloaded?"
+            )
+        return False
 
     def _send(self, line: bytes) -> None:
         """Send one line once the device's RX buffer has room for it (character counting)."""
@@ -489,12 +532,13 @@ class GantryBackend(Backend):
         )
 
     def _check_answers(self) -> None:
-        """HalTimeout if the oldest unanswered line has waited longer than answer_timeout."""
+        """HalTimeout if the oldest unanswered line has waited longer than answer_timeout (and
+        the reader has drained the link since)."""
         with self._cond:
-            if self._pending and (
-                time.monotonic() - self._pending[0][1] > self.config.serial.answer_timeout
-            ):
-                raise HalTimeout(self._no_answer_message())
+            if self._pending:
+                message = self._no_answer_message()
+                if self._overdue(self._pending[0][1] + self.config.serial.answer_timeout, message):
+                    raise HalTimeout(message)
 
     def _wait_answered(self, timeout: float) -> None:
         self._wait(lambda: not self._pending, timeout, self._no_answer_message())
@@ -523,14 +567,15 @@ class GantryBackend(Backend):
         return np.array([x, y, wrap_angle(heading)])
 
     def _watch(self) -> None:
-        """The watchdog: no step() for ``motion.watchdog`` seconds cancels the jog."""
-        limit = self.config.motion.watchdog
+        """The watchdog's thread: no new step's jogs for ``motion.watchdog`` seconds after the
+        last ones were sent cancels the jog."""
         while not self._threads_stop.wait(_POLL):
-            if self._motion_active and time.monotonic() - self._last_command > limit:
-                self._halt()
-                self._motion_active = False
+            if self._motion_watch.check(self._halt):
                 self.watchdog_trips += 1
-                log.info("gantry watchdog: no step() for %.2f s, jog cancelled", limit)
+                log.info(
+                    "gantry watchdog: no new jogs %.2f s after the last step's, jog cancelled",
+                    self._motion_watch.limit,
+                )
 
     def _stop_and_wait(self) -> None:
         """Stop the motion and wait until the device reports Idle (or Alarm, which has stopped
@@ -554,7 +599,6 @@ class GantryBackend(Backend):
                 not self._pending or time.monotonic() - start > self.config.serial.answer_timeout
             )
             if state in ("Idle", "Alarm", "Hold:0") and drained:
-                self._motion_active = False
                 return
             if time.monotonic() > deadline:
                 if held:
@@ -642,10 +686,14 @@ class GantryBackend(Backend):
         if not self._was_reset:
             raise HalError("reset() must be called before the first step()")
         self._raise_fault()
-        self._guarded(self._advance)
+        try:
+            self._guarded(self._advance)
+        finally:
+            self._motion_watch.end()
 
     def _advance(self) -> None:
         m = self.config.motion
+        self._motion_watch.begin()  # commanding: waits for a stop the watchdog is making
         if self._tripped:
             # The watchdog stopped the head short of its target: carry on from where it is.
             self._stop_and_wait()
@@ -660,10 +708,10 @@ class GantryBackend(Backend):
         )
         lines = jog_lines(self._target, targets, m.control_dt / m.jogs_per_step, self.config)
         self._check_answers()
-        self._last_command = time.monotonic()
         for line in lines:
             self._send(line)
-        self._motion_active = bool(lines)
+        if lines:
+            self._motion_watch.sent()
         self._commanded, self._target = pose, targets[-1]
         self._pace()
 
@@ -690,19 +738,49 @@ class GantryBackend(Backend):
         return self._guarded(self._sense)
 
     def _sense(self) -> Sensors:
-        deadline = time.monotonic() + self.camera_timeout
-        while True:  # a frame grabbed after the last motion command's timestep ended
-            frame = self._grabber.read(
-                timeout=max(deadline - time.monotonic(), 1e-3), newer_than=self._frame_index
-            )
-            self._frame_index = frame.index
-            if frame.time >= self._step_end:
-                break
+        frame = self._next_frame()
         self._check_frame(frame)
         pose = self._pose_now()
         pixels = self._eye_pixels(pose[0])
         photo = photo_from_frame(frame.image, pixels, self.calibration.threshold)
         return Sensors(tactile=touch(pose, self.world), photo=photo[None])
+
+    def _next_frame(self) -> Frame:
+        """The first frame grabbed after the last control timestep ended, within
+        ``camera_timeout``. A device fault that turns up meanwhile is raised instead, and so is
+        one that turns up when the link is checked after the camera failed: the device, not the
+        camera, is then what stopped the run."""
+        deadline = time.monotonic() + self.camera_timeout
+        while True:
+            self._raise_fault()
+            left = deadline - time.monotonic()
+            try:
+                frame = self._grabber.read(
+                    timeout=min(max(left, 1e-3), _FRAME_SLICE), newer_than=self._frame_index
+                )
+            except HalTimeout as error:
+                if left > _FRAME_SLICE:
+                    continue
+                self._check_link()
+                latest = self._grabber.latest
+                age = f", last frame {time.monotonic() - latest.time:.2f} s ago" if latest else ""
+                raise HalTimeout(
+                    f"no new frame from camera source {self._grabber.source!r} within "
+                    f"{self.camera_timeout:g} s of the end of the control timestep{age}"
+                ) from error
+            except HalError:
+                self._check_link()
+                raise
+            self._frame_index = frame.index
+            if frame.time >= self._step_end:
+                return frame
+
+    def _check_link(self) -> None:
+        """Raise a device fault if there is one, asking for a status report to find out; a
+        device that merely does not answer in time is left to the error at hand."""
+        self._raise_fault()
+        with contextlib.suppress(HalTimeout):
+            self._poll()
 
     def _pose_now(self) -> np.ndarray:
         return self._arena_pose(self._measured())[None]

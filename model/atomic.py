@@ -26,14 +26,14 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with open(temporary, "rb") as f:
             os.fsync(f.fileno())
         os.replace(temporary, target)
-        _fsync_directory(target.parent)
+        fsync_directory(target.parent)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
 
 
-def _fsync_directory(directory: Path) -> None:
-    """Make a rename in ``directory`` durable."""
+def fsync_directory(directory: str | os.PathLike[str]) -> None:
+    """Make a rename, or a new file's name, in ``directory`` durable."""
     fd = os.open(directory, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -7,6 +7,10 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from evolution.executor import Executor
 
 # Headless rendering: the GL backend must be chosen before mujoco is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -40,19 +44,15 @@ def _evolve(args: argparse.Namespace) -> int:
     import tomllib
 
     from evolution.config import load_config
-    from evolution.executor import LocalExecutor
-    from evolution.run import Experiment
+    from evolution.run import Experiment, refuse_existing_run
 
+    # Everything that can refuse the run is checked before an executor (perhaps a cluster)
+    # starts; the executor is then closed however the run ends.
     if args.executor == "ray":
-        from evolution.executor import RayExecutor
-
         if args.workers is not None:
             raise ValueError("--workers is for the local executor; Ray uses every CPU it has")
-        executor = RayExecutor(args.address)
     elif args.address:
         raise ValueError("--address needs --executor ray")
-    else:
-        executor = LocalExecutor(0 if args.workers is None else args.workers)
     if args.resume:
         given = [args.config, args.set, args.out, args.generations, args.populations, args.seed]
         if any(v not in (None, []) for v in given):
@@ -60,8 +60,7 @@ def _evolve(args: argparse.Namespace) -> int:
                 "--resume takes the run directory alone (and --workers or --executor): its "
                 "configuration is fixed"
             )
-        experiment = Experiment(args.resume, executor=executor)
-        print(f"resuming {args.resume} at generation {experiment.generation}")
+        experiment = Experiment(args.resume)  # reads and checks the run; changes nothing
     else:
         overrides = {}
         for item in args.set:
@@ -80,25 +79,39 @@ def _evolve(args: argparse.Namespace) -> int:
             if value is not None:
                 overrides[key] = value  # fmt: skip
         out = args.out or "runs/evolve"
-        experiment = Experiment(out, load_config(args.config, overrides), executor=executor)
-        print(f"run directory: {out}")
-    try:
-        experiment.run()
-    except KeyboardInterrupt:
-        executor.close()
-        print(
-            f"interrupted; the checkpoint holds generation {experiment.generation}: resume with "
-            f"sagabot evolve --resume {experiment.directory}",
-            file=sys.stderr,
-        )
-        return 130
-    executor.close()
+        config = load_config(args.config, overrides)
+        refuse_existing_run(out)
+    with _executor(args) as executor:
+        if args.resume:
+            experiment.executor = executor
+            print(f"resuming {args.resume} at generation {experiment.generation}")
+        else:
+            experiment = Experiment(out, config, executor=executor)
+            print(f"run directory: {out}")
+        try:
+            experiment.run()
+        except KeyboardInterrupt:
+            print(
+                f"interrupted; the checkpoint holds generation {experiment.generation}: resume "
+                f"with sagabot evolve --resume {experiment.directory}",
+                file=sys.stderr,
+            )
+            return 130
     best = experiment.best
     if best is not None:
         where = experiment.directory / "best.json"
         print(f"best fitness {best['fitness']:.2f} (population {best['population']}, "
               f"generation {best['generation']}): {where}")  # fmt: skip
     return 0
+
+
+def _executor(args: argparse.Namespace) -> Executor:
+    """The executor --executor names; a Ray one joins or starts its cluster here."""
+    from evolution.executor import LocalExecutor, RayExecutor
+
+    if args.executor == "ray":
+        return RayExecutor(args.address)
+    return LocalExecutor(0 if args.workers is None else args.workers)
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -238,8 +251,9 @@ def _transfer(args: argparse.Namespace) -> int:
             serial = dataclasses.replace(config.serial, on_alarm_at_start=args.on_alarm)
             config = dataclasses.replace(config, serial=serial)
         camera = int(args.camera) if args.camera.isdigit() else args.camera
+        timeout = {} if args.camera_timeout is None else {"camera_timeout": args.camera_timeout}
         backend = GantryBackend(
-            args.port, camera=camera, calibration=args.calibration, config=config
+            args.port, camera=camera, calibration=args.calibration, config=config, **timeout
         )
         wall_height = config.wall_height
     else:
@@ -470,6 +484,11 @@ def build_parser() -> argparse.ArgumentParser:
     move.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
     move.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
     move.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
+    move.add_argument(
+        "--camera-timeout", type=_positive_float, default=None, metavar="SECONDS",
+        help="how long a step waits for a new camera frame before the run stops (default 1; "
+        "more on a slow camera or a busy computer)",
+    )  # fmt: skip
     move.add_argument(
         "--on-alarm", choices=("refuse", "unlock", "home"),
         help="if the gantry is in Alarm at connect (overrides serial.on_alarm_at_start; "

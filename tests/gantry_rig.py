@@ -47,15 +47,20 @@ def connect(emulator, camera, *, config=CONFIG, grabber=None, **kwargs) -> Gantr
 
 
 def quick_grabber(camera) -> FrameGrabber:
-    """A grabber that gives up on a dead camera within about a second."""
-    return FrameGrabber(camera.url, read_timeout=0.3, stall_timeout=0.3, dead_after=1.0)
+    """A grabber that gives up on a dead camera within a few seconds."""
+    return FrameGrabber(camera.url, read_timeout=0.5, stall_timeout=0.5, dead_after=1.5)
 
 
-def wait_stopped(emulator, timeout: float = 1.0) -> bool:
-    """Whether the emulated machine stops moving within ``timeout`` seconds."""
+def wait_for(condition, timeout: float) -> bool:
+    """Whether ``condition()`` comes true within ``timeout`` seconds (polled every 10 ms)."""
     deadline = time.monotonic() + timeout
-    while emulator.moving:
+    while not condition():
         if time.monotonic() > deadline:
             return False
         time.sleep(0.01)
     return True
+
+
+def wait_stopped(emulator, timeout: float = 1.0) -> bool:
+    """Whether the emulated machine stops moving within ``timeout`` seconds."""
+    return wait_for(lambda: not emulator.moving, timeout)

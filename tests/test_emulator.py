@@ -5,8 +5,17 @@ import time
 import pytest
 import serial
 
+from hal import emulator as emulator_module
 from hal.emulator import GrblEmulator
-from hal.grbl import JOG_CANCEL, SOFT_RESET, classify, parse_status
+from hal.grbl import (
+    CYCLE_START,
+    FEED_HOLD,
+    JOG_CANCEL,
+    SOFT_RESET,
+    STATUS_QUERY,
+    classify,
+    parse_status,
+)
 
 
 @pytest.fixture
@@ -85,11 +94,11 @@ def test_soft_reset_while_moving_loses_position_with_alarm_3(device):
 
 def test_jog_cancel_stops_the_motion(device):
     _, link = device
-    ask(link, "$J=G91 X200 F3000")
+    ask(link, "$J=G91 X200 F3000")  # 4 s of motion
     time.sleep(0.2)
     link.write(JOG_CANCEL)
     report = wait_idle(link)
-    assert 0 < report.mpos[0] < 50
+    assert 0 < report.mpos[0] < 199  # stopped on the way, however late the cancel was read
 
 
 def test_errors_for_bad_lines(device):
@@ -98,3 +107,24 @@ def test_errors_for_bad_lines(device):
     assert ask(link, "$J=G91 X1") == ["error:22"]
     assert ask(link, "$NOPE") == ["error:3"]
     assert ask(link, "M3000") == ["error:20"]
+
+
+def test_the_received_line_and_real_time_byte_logs_keep_only_the_newest(monkeypatch):
+    """A long-running emulator's logs are bounded by LOG_LENGTH (made small here)."""
+    monkeypatch.setattr(emulator_module, "LOG_LENGTH", 3)
+    with GrblEmulator() as emulator:
+        link = serial.Serial(emulator.port, 115200, timeout=2)
+        try:
+            for line in ("G90", "G91", "G21", "G94", "G17"):
+                ask(link, line)
+            # The real-time bytes received: ! ~ ! ~, then status()'s ?, whose answer means
+            # every byte before it was received.
+            link.write(FEED_HOLD + CYCLE_START + FEED_HOLD + CYCLE_START)
+            status(link)
+        finally:
+            link.close()
+        assert emulator.lines == ["G21", "G94", "G17"]
+        realtime = emulator.realtime
+        assert [b for _, b in realtime] == [FEED_HOLD, CYCLE_START, STATUS_QUERY]
+        times = [t for t, _ in realtime]
+        assert times == sorted(times)

@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from evolution.evaluate import TrialConditions, TrialDraws, draw_trials, evaluate, fitness
+from evolution.executor import LocalExecutor
+from evolution.fitness import FitnessParams
 from evolution.genotype import EYE_BITS, Genotype, random_genotype
+from evolution.network import NetworkParams
 
 #: 12 unit markers and nothing else: a network without links, which never drives the wheels.
 STILL = Genotype(
@@ -46,6 +49,19 @@ def test_scores_do_not_depend_on_how_the_population_is_split():
         [evaluate(population[i : i + 2], draws.chunk(i, i + 2), steps=30) for i in (0, 2, 4)]
     )
     np.testing.assert_array_equal(whole, parts)
+
+
+def test_the_fitness_given_scores_the_trials_here_and_in_pool_workers():
+    rng = np.random.default_rng(2)
+    population = [random_genotype(rng) for _ in range(3)]
+    draws = draw_trials(rng, 3, TrialConditions(trials=2, steps=15))
+    s4 = FitnessParams(s=4.0)
+    expected = evaluate(population, draws, steps=15, fitness=s4)
+    assert not np.allclose(expected, evaluate(population, draws, steps=15))
+    options = {"steps": 15, "params": NetworkParams(), "fitness": s4}
+    for workers in (1, 2):
+        with LocalExecutor(workers) as executor:
+            np.testing.assert_array_equal(executor.evaluate(population, draws, **options), expected)
 
 
 def test_varying_height_draws_come_from_the_range_and_fixed_ones_are_fixed():

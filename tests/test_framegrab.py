@@ -121,11 +121,18 @@ def test_read_times_out_while_the_camera_is_frozen(camera):
         assert "0.3 s" in str(info.value)
 
 
-def test_reconnects_after_a_stall(camera):
+def _wait_for_log(caplog, words: str, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not any(words in r.getMessage() for r in caplog.records):
+        assert time.monotonic() < deadline, f"no log record saying {words!r}"
+        time.sleep(0.02)
+
+
+def test_reconnects_after_a_stall(camera, caplog):
     with FrameGrabber(camera.url, **FAST) as grabber:
         before = grabber.read()
         camera.freeze()
-        time.sleep(3 * FAST["stall_timeout"])
+        _wait_for_log(caplog, "stalled")  # the reader saw no frame for stall_timeout
         stalled = grabber.latest  # frames on their way at the freeze may have come after before
         camera.freeze(False)
         after = grabber.read(timeout=3.0, newer_than=stalled.index)
@@ -165,7 +172,9 @@ def test_read_after_close_raises_backend_closed(camera):
 
 # The grabber on a video file.
 def test_video_file_is_paced_in_order_and_loops(tmp_path):
-    path, fps, length = tmp_path / "numbered.avi", 30.0, 10
+    # Long enough that a reader held up for a while (up to half the loop) is told from one
+    # that goes backwards.
+    path, fps, length = tmp_path / "numbered.avi", 30.0, 30
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, SHAPE[1::-1])
     assert writer.isOpened()
     for n in range(length):
@@ -173,7 +182,7 @@ def test_video_file_is_paced_in_order_and_loops(tmp_path):
     writer.release()
 
     with FrameGrabber(str(path), **FAST) as grabber:
-        frames = read_many(grabber, 2 * length + 5)
+        frames = read_many(grabber, 2 * length + 10)
     numbers = [number_of(f.image) for f in frames]
     steps = [(b - a) % length for a, b in itertools.pairwise(numbers)]
     # Never the same frame twice, never backwards; skipping one under load would be allowed.

@@ -36,8 +36,7 @@ def test_the_defaults_are_a_valid_configuration():
 
 
 def test_the_repo_gantry_config_loads():
-    if not REPO_CONFIG.exists():
-        pytest.skip(f"{REPO_CONFIG} does not exist yet")
+    assert REPO_CONFIG.is_file(), f"{REPO_CONFIG} is part of the checkout and is missing"
     assert isinstance(GantryConfig.load(REPO_CONFIG), GantryConfig)
 
 

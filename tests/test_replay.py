@@ -6,7 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
+from evolution.config import ExperimentConfig, to_toml
 from evolution.evaluate import TrialConditions, draw_trials, evaluate
+from evolution.fitness import FitnessParams
 from evolution.genotype import random_genotype
 from evolution.replay import load_genotype, replay
 from scripts.cli import main
@@ -31,6 +33,20 @@ def test_replay_scores_as_evaluation_does_and_writes_its_figures(genotype_file, 
     capture = cv2.VideoCapture(str(made.video))
     assert capture.read()[0]
     capture.release()
+
+
+def test_replay_and_evaluation_score_with_the_runs_fitness(genotype_file, tmp_path):
+    """A run with ``[fitness] s = 4``: replay (which reads the run's config.toml beside the
+    genotype) and evaluation under that fitness give the same scores, and not the paper's."""
+    genotype, path = genotype_file
+    fitness = FitnessParams(s=4.0)
+    (path.parent / "config.toml").write_text(to_toml(ExperimentConfig(fitness=fitness)))
+    conditions = TrialConditions(trials=2, steps=20)
+    made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
+    draws = draw_trials(np.random.default_rng(3), 1, conditions)
+    evaluated = evaluate([genotype], draws, steps=20, fitness=fitness)[0]
+    np.testing.assert_allclose(made.scores, evaluated)
+    assert not np.allclose(evaluated, evaluate([genotype], draws, steps=20)[0])
 
 
 def test_replay_reads_a_run_directory(tmp_path, capsys):

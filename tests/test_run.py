@@ -8,10 +8,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
-from evolution.run import Experiment, RunError
+from evolution.evaluate import draw_trials, evaluate
+from evolution.run import Experiment, RunError, start_states
 from scripts.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,6 +41,7 @@ def test_the_shipped_configs_are_the_defaults_and_the_varying_variant():
         ({"saga.population": "x"}, "saga.population must be an integer"),
         ({"trials.wall_height": "tall"}, 'trials.wall_height must be a number or "varying"'),
         ({"fitness.normalised": 1}, "fitness.normalised must be true or false"),
+        ({"fitness.s": -1}, r"\[fitness\] s must be a positive number, got -1.0"),
         ({"trials.wall_range": [5]}, "trials.wall_range must be an array of two numbers"),
         ({"saga.elite": 60}, r"\[saga\] elite must be in \[0, population\)"),
         ({"trials.wall_height": 80.0}, r"\[trials\] wall heights must lie in \[5, 40\]"),
@@ -73,6 +76,20 @@ def test_run_directory_holds_what_a_person_needs(tmp_path):
     assert set(generation["individuals"][0]) >= {"fitness", "scores", "eyes", "network"}
     best = json.loads((run / "best.json").read_text())
     assert {"genotype", "eyes", "network", "fitness", "scores"} <= set(best)
+
+
+def test_a_runs_fitness_scores_its_evaluation(tmp_path):
+    """``[fitness] s = 4`` reaches the trials through the executor: the recorded scores are
+    those of an evaluation of generation 0 under that fitness, not the paper's."""
+    config = small_config(**{"fitness.s": 4.0, "run.generations": 1})
+    Experiment(tmp_path / "run", config, report=lambda line: None).run()
+    state = start_states(config)[0]
+    draws = draw_trials(state.rng, len(state.genotypes), config.trials)
+    options = {"steps": config.trials.steps, "params": config.network}
+    expected = evaluate(state.genotypes, draws, fitness=config.fitness, **options)
+    assert not np.allclose(expected, evaluate(state.genotypes, draws, **options))
+    recorded = json.loads((tmp_path / "run/populations/p0/g000.json").read_text())
+    np.testing.assert_allclose([i["scores"] for i in recorded["individuals"]], expected)
 
 
 def test_an_existing_run_is_never_overwritten(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from evolution import handwritten
-from evolution.fitness import step_scores, trial_score
+from evolution.fitness import PAPER_FITNESS, FitnessParams, pose_scores
 from evolution.trial import (
     NEAR_WALL_RADII,
     TRACE_COLUMNS,
@@ -20,10 +20,26 @@ from scripts.cli import main
 
 
 def test_staying_at_the_centre_scores_100_and_at_the_wall_nothing():
-    assert trial_score(np.zeros(100)) == pytest.approx(100.0)
-    assert trial_score(np.full(100, 18.0)) == pytest.approx(0.0, abs=1e-4)
-    assert step_scores(1.0) == pytest.approx(np.exp(-16 / 18**2))
-    assert step_scores(0.5, normalised=False) == pytest.approx(np.exp(-4.0))
+    assert pose_scores(np.zeros((100, 3)), PAPER_FITNESS).sum() == pytest.approx(100.0)
+    wall = np.tile([0.0, 18.0, 1.0], (100, 1))
+    assert pose_scores(wall, PAPER_FITNESS).sum() == pytest.approx(0.0, abs=1e-4)
+    # The distance from the centre counts, not the heading; poses may be (x, y) alone.
+    assert pose_scores([0.6, -0.8, 2.0], PAPER_FITNESS) == pytest.approx(np.exp(-16 / 18**2))
+    raw = FitnessParams(s=4.0, normalised=False)
+    assert pose_scores([[0.3, 0.4]], raw) == pytest.approx([np.exp(-1.0)])
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"s": 0.0}, "s must be a positive number"),
+        ({"s": float("nan")}, "s must be a positive number"),
+        ({"normalised": 1}, "normalised must be true or false"),
+    ],
+)
+def test_bad_fitness_constants_are_refused(values, message):
+    with pytest.raises(ValueError, match=message):
+        FitnessParams(**values)
 
 
 def test_starts_lie_near_the_wall_at_any_heading():
@@ -49,12 +65,29 @@ def test_hand_written_controller_finds_the_centre_and_scores_in_between():
     assert 30 < np.median(trace.score) < 95
 
 
-def test_trace_has_every_step():
+def test_trace_has_every_step_and_scores_the_pose_after_each():
     trace = braitenberg_scores(2)
     assert trace.poses.shape == (101, 2, 3)
+    np.testing.assert_allclose(trace.poses[0], near_wall_poses(np.random.default_rng(2), 2))
     assert trace.tactile.shape == (100, 2, 6) and trace.photo.shape == (100, 2, 2)
     assert trace.motors.shape == (100, 2, 2) and np.abs(trace.motors).max() <= 1
-    np.testing.assert_allclose(trace.score, trace.scores.sum(axis=0))
+    # The paper's E, written out: exp(-16 (r / 18)^2) of the pose after each step, summed.
+    r = np.hypot(trace.poses[1:, :, 0], trace.poses[1:, :, 1])
+    np.testing.assert_allclose(trace.scores, np.exp(-16.0 * (r / 18.0) ** 2), rtol=1e-12)
+    np.testing.assert_allclose(trace.score, np.exp(-16.0 * (r / 18.0) ** 2).sum(axis=0))
+
+
+def test_trial_scores_follow_the_fitness_they_are_given():
+    """A run's ``[fitness]`` (here s = 4 over raw arena units) sets the trace's scores."""
+    starts = np.array([[0.3, 0.0, 0.0], [0.0, -0.6, 1.0], [0.5, 0.5, -2.0]])
+    with SimBackend(3) as robots:
+        robots.reset(starts, wall_heights=15.0, seeds=1)
+        trace = run_trial(
+            robots, lambda _s: np.zeros((3, 2)), 5, fitness=FitnessParams(s=4.0, normalised=False)
+        )
+    r = np.hypot(trace.poses[1:, :, 0], trace.poses[1:, :, 1])
+    np.testing.assert_allclose(trace.scores, np.exp(-4.0 * r**2), rtol=1e-12)
+    assert (trace.score < 4.0).all()  # the paper's E is about 5 this close to the centre
 
 
 def test_best_attainable_score_sits_in_the_papers_band():
