@@ -107,10 +107,12 @@ def _evolve(args: argparse.Namespace) -> int:
 
 def _executor(args: argparse.Namespace) -> Executor:
     """The executor --executor names; a Ray one joins or starts its cluster here."""
-    from evolution.executor import LocalExecutor, RayExecutor
-
     if args.executor == "ray":
+        from evolution.ray_executor import RayExecutor
+
         return RayExecutor(args.address)
+    from evolution.executor import LocalExecutor
+
     return LocalExecutor(0 if args.workers is None else args.workers)
 
 

@@ -1,5 +1,10 @@
-"""Shared fixtures. Headless rendering needs MUJOCO_GL set before mujoco is imported."""
+"""Shared set-up. Headless rendering needs MUJOCO_GL set before mujoco is imported. Ctrl-C is
+Python's KeyboardInterrupt in the test process and, through it, in the processes the tests
+start, even where the suite was started with SIGINT ignored (a shell runs background jobs so,
+and CI runners often start that way): the tests of Ctrl-C handling send it on purpose."""
 
 import os
+import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -179,7 +179,7 @@ def joining(monkeypatch, tmp_path, token):
 def test_ray_gives_the_same_fitnesses_as_the_local_executor(ray_cluster, monkeypatch, tmp_path):
     import ray
 
-    from evolution.executor import RayExecutor
+    from evolution.ray_executor import RayExecutor
 
     joining(monkeypatch, tmp_path, ray_cluster.token)
     rng = np.random.default_rng(1)
@@ -200,7 +200,7 @@ def test_a_local_ray_cluster_leaves_nothing_behind(monkeypatch, tmp_path):
     temp dir of its own, and close() stops it and puts the environment back."""
     import ray
 
-    from evolution.executor import RayExecutor
+    from evolution.ray_executor import RayExecutor
 
     ray_tmp = Path(tempfile.mkdtemp(prefix="sgt", dir="/tmp"))
     monkeypatch.setenv("HOME", str(tmp_path))
