@@ -15,6 +15,7 @@ from evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
 from evolution.evaluate import draw_trials, evaluate
 from evolution.run import Experiment, RunError, start_states
 from scripts.cli import main
+from tests.children import child
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = [
@@ -137,12 +138,13 @@ def test_resume_after_sigkill_ends_bit_identical(tmp_path):
         [sys.executable, "-m", "scripts.cli", *args, "--out", str(killed)],
         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
-    deadline = time.monotonic() + 60
-    while not (killed / "populations/p1/g002.json").exists():
-        assert time.monotonic() < deadline and process.poll() is None, "the run never got going"
-        time.sleep(0.02)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
+    with child(process):
+        deadline = time.monotonic() + 60
+        while not (killed / "populations/p1/g002.json").exists():
+            assert time.monotonic() < deadline and process.poll() is None, "the run never started"
+            time.sleep(0.02)
+        process.send_signal(signal.SIGKILL)
+        process.wait()
     done = json.loads((killed / "checkpoint.json").read_text())["populations"][0]["generation"]
     assert done < 6, "killed before the end"
     assert main(["evolve", "--resume", str(killed)]) == 0
@@ -171,12 +173,13 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
         [sys.executable, "-m", "scripts.cli", *args],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    deadline = time.monotonic() + 60
-    while not (run / "populations/p0/g001.json").exists():
-        assert time.monotonic() < deadline and process.poll() is None
-        time.sleep(0.02)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    with child(process):
+        deadline = time.monotonic() + 60
+        while not (run / "populations/p0/g001.json").exists():
+            assert time.monotonic() < deadline and process.poll() is None
+            time.sleep(0.02)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
     assert process.returncode == 130
     assert f"sagabot evolve --resume {run}" in err
     experiment = Experiment(run, report=lambda line: None)

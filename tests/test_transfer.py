@@ -18,6 +18,7 @@ from evolution.transfer import transfer
 from hal.api import HalError
 from hal.framegrab import FrameGrabber
 from hal.sim import SimBackend
+from tests.children import child
 from tests.gantry_rig import connect, emulated_gantry, quick_grabber, wait_stopped
 
 EVOLVED = Path(__file__).resolve().parent.parent / "examples" / "evolved"
@@ -162,30 +163,35 @@ def test_the_commands_as_a_user_runs_them(tmp_path):
     root = Path(__file__).resolve().parent.parent
     emulator = _sagabot("emulate-gantry", "--out", str(tmp_path / "emu"), "--camera-port", "0",
                         cwd=root)  # fmt: skip
-    try:
-        info = tmp_path / "emu" / "emulator.json"
-        deadline = time.monotonic() + 30
-        while not info.is_file():
-            assert emulator.poll() is None, emulator.stdout.read()
-            assert time.monotonic() < deadline, "the emulator did not come up"
-            time.sleep(0.1)
-        time.sleep(0.3)
-        setup = json.loads(info.read_text())
-        run = _sagabot(
-            "transfer", str(EVOLVED), "--port", setup["port"], "--camera", setup["camera"],
-            "--calibration", setup["calibration"], "--start", "15,3,2", "--steps", "12",
-            "--out", str(tmp_path / "out"), cwd=root,
-        )  # fmt: skip
-        output, _ = run.communicate(timeout=120)
-        assert run.returncode == 0, output
-        assert "E = " in output and "in the simulator" in output
-        for name in ("trace.csv", "sim_trace.csv", "trajectory.png", "transfer.json"):
-            assert (tmp_path / "out" / name).is_file(), name
-    finally:
+    with child(emulator):
+        _run_beside(emulator, tmp_path, root)
         emulator.send_signal(signal.SIGINT)
         output, _ = emulator.communicate(timeout=30)
     assert emulator.returncode == 130, output
     assert "sagabot transfer" in output  # it told the user how to run a controller on it
+
+
+def _run_beside(emulator, tmp_path, root):
+    """`sagabot transfer` on the emulator once it is up."""
+    info = tmp_path / "emu" / "emulator.json"
+    deadline = time.monotonic() + 30
+    while not info.is_file():
+        assert emulator.poll() is None, emulator.stdout.read()
+        assert time.monotonic() < deadline, "the emulator did not come up"
+        time.sleep(0.1)
+    time.sleep(0.3)
+    setup = json.loads(info.read_text())
+    run = _sagabot(
+        "transfer", str(EVOLVED), "--port", setup["port"], "--camera", setup["camera"],
+        "--calibration", setup["calibration"], "--start", "15,3,2", "--steps", "12",
+        "--out", str(tmp_path / "out"), cwd=root,
+    )  # fmt: skip
+    with child(run):
+        output, _ = run.communicate(timeout=120)
+    assert run.returncode == 0, output
+    assert "E = " in output and "in the simulator" in output
+    for name in ("trace.csv", "sim_trace.csv", "trajectory.png", "transfer.json"):
+        assert (tmp_path / "out" / name).is_file(), name
 
 
 @pytest.mark.parametrize(
