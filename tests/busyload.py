@@ -135,10 +135,13 @@ def _worker(kind: str, video: Path, threads: int) -> None:
         _cpu()
 
 
-def start_load(per_core: int = PER_CORE, *, cores: int | None = None) -> list[subprocess.Popen]:
-    """Start ``per_core`` load processes per core and wait until every one is working."""
+def start_load(
+    folder: Path, per_core: int = PER_CORE, *, cores: int | None = None
+) -> list[subprocess.Popen]:
+    """Start ``per_core`` load processes per core and wait until every one is working; the
+    video they decode is written into ``folder``."""
     cores = cores or os.cpu_count() or 1
-    video = Path(tempfile.mkdtemp(prefix="sagabot-busy-")) / "load.mp4"
+    video = folder / "load.mp4"
     _write_video(video)
     env = {**os.environ, "LP_NUM_THREADS": str(cores), "MUJOCO_GL": "egl"}
     root = Path(__file__).resolve().parent.parent
@@ -190,7 +193,12 @@ def main(argv: list[str] | None = None) -> int:
     command = args.command[1:] if args.command[:1] == ["--"] else args.command
     if not command:
         parser.error("give the command to run beside the load")
-    processes = start_load(args.per_core)
+    with tempfile.TemporaryDirectory(prefix="sagabot-busy-") as folder:
+        return _beside_load(command, Path(folder), args.per_core)
+
+
+def _beside_load(command: list[str], folder: Path, per_core: int) -> int:
+    processes = start_load(folder, per_core)
     kinds = ", ".join(KINDS[k % len(KINDS)] for k in range(len(processes)))
     print(f"busyload: {len(processes)} load processes ({kinds}) beside: {' '.join(command)}")
     peak = 0.0
