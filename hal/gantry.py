@@ -202,6 +202,7 @@ class GantryBackend(Backend):
         #: the device sent before then has been read and acted on.
         self._drained_at = -math.inf
         self._wco: tuple[float, ...] | None = None
+        self._axes = 0  # how many axes the device's status reports give, learnt at connect
         self._alarms: list[int] = []
         self._connecting = True
         self._motion_watch = Watchdog(self.config.motion.watchdog)
@@ -270,6 +271,7 @@ class GantryBackend(Backend):
                 f"the device reports {len(status.mpos)} axes; the pan needs a fourth axis A "
                 "(grblHAL with 4 axes)"
             )
+        self._axes = len(status.mpos)
         if status.state == "Alarm":
             self._leave_start_alarm()
         self._send(b"$$\n")
@@ -431,6 +433,11 @@ class GantryBackend(Backend):
                     return HalFault(f"garbled status report from the device: {error}")
                 if "WCO" in status.fields:
                     self._wco = tuple(float(v) for v in status.fields["WCO"].split(","))
+                if self._axes and (status.mpos is None or len(status.mpos) != self._axes):
+                    return HalFault(
+                        f"garbled status report from the device: {text!r} gives no machine "
+                        f"position of {self._axes} axes"
+                    )
                 self._status = status
                 self._status_time = time.monotonic()
             elif line.kind == "alarm":
@@ -625,6 +632,14 @@ class GantryBackend(Backend):
         self._raise_fault()
         self._guarded(self._move_to, poses[0])
 
+    def _reset_feeds(self) -> tuple[float, float]:
+        """The X/Y and A feeds (mm/min, degrees/min) a move to a start pose can reach: the
+        configured ones, or the machine's own max rates ($110, $111, $113) where lower."""
+        m, found = self.config.motion, self.machine_settings
+        xy = min([m.move_feed] + [found[k] for k in (110, 111) if found.get(k, 0) > 0])
+        a = min([m.pan_feed] + [found[k] for k in (113,) if found.get(k, 0) > 0])
+        return xy, a
+
     def _move_to(self, pose: np.ndarray) -> None:
         self._stop_and_wait()
         now = self._measured()
@@ -637,9 +652,9 @@ class GantryBackend(Backend):
         jog_lines(now, target[None], 1.0, self.config)  # the soft-limit check, nothing sent
         xy = float(np.hypot(*(target[:2] - now[:2])))
         da = abs(float(target[2] - now[2]))
-        m = self.config.motion
-        seconds = max(xy / m.move_feed, da / m.pan_feed) * 60.0
-        feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else m.move_feed
+        xy_feed, a_feed = self._reset_feeds()
+        seconds = max(xy / xy_feed, da / a_feed) * 60.0
+        feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else xy_feed
         if xy > ARRIVED or da > ARRIVED:
             self._send(grbl.jog_to(*target, feed=feed))
             deadline = time.monotonic() + 2.0 * seconds + 2.0

@@ -223,6 +223,39 @@ def test_a_device_that_resets_itself_is_a_fault():
         assert wait_stopped(emulator, 2.0)
 
 
+@pytest.mark.parametrize(
+    "report",
+    [
+        b"<Jog|FS:3000,0>",  # the MPos field lost
+        b"<Jog|MPos:100.000,100.000,0.000|FS:3000,0>",  # an axis lost
+        b"<Jog|MPos:100.000,100.000,0.000,0.000,5.000|FS:3000,0>",  # one axis too many
+    ],
+)
+def test_a_status_report_without_the_machine_position_is_a_clear_fault(rig, report):
+    """Dropped bytes can leave a status report well formed but without all four axes: a fault
+    naming the report, never a crash where the position is read."""
+    emulator, _ = rig
+    with connect(*rig) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        robot._on_line(report + b"\r\n")  # as the reader thread would take it in
+        with pytest.raises(HalFault, match=r"garbled status report .* no machine position of 4"):
+            robot.pose()
+        assert wait_stopped(emulator, 2.0)
+
+
+def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
+    """A machine slower than the configured move feed ($110 at 600 mm/min, a fifth of it) still
+    reaches a far start pose: the wait is counted at the rate the machine can move."""
+    slow = MachineSettings(start=CENTRE, max_rate=(600.0, 600.0, 1000.0, 36000.0))
+    with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
+        far = np.array([[-15.0, 0.0, 0.0]])
+        robot.reset(far)
+        np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
+        assert not emulator.moving
+
+
 def test_the_wall_keeps_the_head_in_the_arena(rig):
     """A controller cannot drive the head past the wall: the commanded pose is kept inside."""
     emulator, _ = rig
