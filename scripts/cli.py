@@ -240,8 +240,8 @@ def _transfer(args: argparse.Namespace) -> int:
     out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
     wall_height = None
     if args.backend == "gantry":
-        from hal.gantry import GantryBackend
-        from hal.gantry_config import GantryConfig
+        from hal.gantry.backend import GantryBackend
+        from hal.gantry.config import GantryConfig
 
         missing = [f"--{k}" for k in ("port", "camera", "calibration") if not getattr(args, k)]
         if missing:
@@ -306,7 +306,8 @@ _FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "al
 
 
 def _faults(items: list[str]) -> dict[str, float]:
-    """The --fault options as numbers, checked (``hal.emulator.Faults.check`` for the link's)."""
+    """The --fault options as numbers, checked (``Faults.check`` in hal/emulator/machine.py for
+    the link's)."""
     faults = {}
     for item in items:
         key, _, value = item.partition("=")
@@ -330,11 +331,11 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     import signal
     import time
 
-    from hal.emulated_camera import EmulatedCamera
-    from hal.emulator import Faults, GrblEmulator, MachineSettings
-    from hal.gantry_config import GantryConfig
+    from hal.emulator.camera import EmulatedCamera
+    from hal.emulator.machine import Faults, GrblEmulator, MachineSettings
+    from hal.gantry.calibration import Calibration
+    from hal.gantry.config import GantryConfig
     from model.atomic import write_text
-    from model.rig import Calibration
 
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
     faults = _faults(args.fault)
@@ -477,7 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
     move.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
     move.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
     move.add_argument("--camera", help="camera: a device index, a video file or a URL")
-    move.add_argument("--calibration", help="the camera's calibration TOML (model/rig.py)")
+    move.add_argument(
+        "--calibration", help="the camera's calibration TOML (hal/gantry/calibration.py)"
+    )
     move.add_argument("--gantry-config", help="gantry TOML (default: configs/gantry.toml values)")
     move.add_argument(
         "--start", help="start pose x,y,heading (default: a near-wall pose drawn from --seed)"

@@ -6,11 +6,11 @@ from __future__ import annotations
 import contextlib
 import time
 
-from hal.emulated_camera import EmulatedCamera
-from hal.emulator import Faults, GrblEmulator, MachineSettings
-from hal.framegrab import FrameGrabber
-from hal.gantry import GantryBackend
-from hal.gantry_config import GantryConfig
+from hal.emulator.camera import EmulatedCamera
+from hal.emulator.machine import Faults, GrblEmulator, MachineSettings
+from hal.gantry.backend import GantryBackend
+from hal.gantry.config import GantryConfig
+from hal.gantry.framegrab import FrameGrabber
 
 CONFIG = GantryConfig()
 #: The head starts over the arena's centre, where an operator would leave it.

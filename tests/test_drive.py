@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hal.drive import step_pose, touch
+from hal.gantry.kinematics import step_pose, touch
 from hal.sim import SimBackend
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 

@@ -5,9 +5,9 @@ import time
 import pytest
 import serial
 
-from hal import emulator as emulator_module
-from hal.emulator import GrblEmulator
-from hal.grbl import (
+from hal.emulator import machine as emulator_module
+from hal.emulator.machine import GrblEmulator
+from hal.gantry.protocol import (
     CYCLE_START,
     FEED_HOLD,
     JOG_CANCEL,

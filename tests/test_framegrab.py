@@ -1,5 +1,6 @@
-"""The frame grabber (hal/framegrab.py) against the emulated MJPEG camera (hal/mjpeg.py) and a
-video file: new frames only, in order, and stalls, deaths and missing sources reported.
+"""The frame grabber (hal/gantry/framegrab.py) against the emulated MJPEG camera
+(hal/emulator/mjpeg.py) and a video file: new frames only, in order, and stalls, deaths and
+missing sources reported.
 
 Every source image carries its own frame number, drawn as black and white blocks that survive
 JPEG, so that a test can tell which source frame the grabber handed back.
@@ -23,8 +24,8 @@ import numpy as np
 import pytest
 
 from hal.api import BackendClosed, HalFault, HalTimeout
-from hal.framegrab import Frame, FrameGrabber
-from hal.mjpeg import SNAPSHOT_PATH, MjpegServer
+from hal.emulator.mjpeg import SNAPSHOT_PATH, MjpegServer
+from hal.gantry.framegrab import Frame, FrameGrabber
 
 #: The frame number's bits, as a grid of BLOCK x BLOCK pixel blocks, most significant first.
 BITS_SHAPE = (2, 8)

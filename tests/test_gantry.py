@@ -12,14 +12,14 @@ import pytest
 import serial
 
 from hal.api import HalError, HalFault, HalTimeout
-from hal.emulator import MachineSettings
-from hal.framegrab import FrameGrabber
-from hal.gantry import GantryBackend
-from hal.gantry_config import SerialSettings
-from hal.grbl import ALARMS, ERRORS, JOG_CANCEL, alarm_meaning, error_meaning
-from model.rig import Calibration
+from hal.conformance import BackendConformance
+from hal.emulator.machine import MachineSettings
+from hal.gantry.backend import GantryBackend
+from hal.gantry.calibration import Calibration
+from hal.gantry.config import SerialSettings
+from hal.gantry.framegrab import FrameGrabber
+from hal.gantry.protocol import ALARMS, ERRORS, JOG_CANCEL, alarm_meaning, error_meaning
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_for, wait_stopped
-from tests.hal_conformance import BackendConformance
 
 
 @pytest.fixture(scope="module")
@@ -393,7 +393,7 @@ def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
     with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
         assert robot.machine_settings[110] == 1800.0
     warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert any("$110 (X max rate) is 1800 mm/min but the robot's top speed needs 2700" in w
+    assert any("$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w
                for w in warnings), warnings  # fmt: skip
     assert any("travel.x spans 400 mm but the machine's $130 max travel is 300" in w
                for w in warnings), warnings  # fmt: skip

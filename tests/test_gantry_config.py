@@ -1,4 +1,4 @@
-"""The gantry's configuration (hal/gantry_config.py): defaults, the repo's file, every refusal
+"""The gantry's configuration (hal/gantry/config.py): defaults, the repo's file, every refusal
 naming its key, and the arena-to-machine mapping."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hal.gantry_config import (
+from hal.gantry.config import (
     LIMIT_SLACK_MM,
     GantryConfig,
     GantryConfigError,

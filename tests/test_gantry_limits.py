@@ -1,5 +1,5 @@
-"""The gantry's own soft limits (hal/gantry.py, ``plan_step`` and ``jog_lines``): under fuzzed
-controller outputs no command ever leaves the travel or the arena.
+"""The gantry's own soft limits (hal/gantry/motion.py, ``plan_step`` and ``jog_lines``): under
+fuzzed controller outputs no command ever leaves the travel or the arena.
 
 The fuzz chains the two pure functions exactly as ``GantryBackend._advance`` does, reads every
 jog line back the way the device would, and accumulates the increments from the start target.
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from hal.api import HalError
-from hal.gantry import jog_lines, plan_step
-from hal.gantry_config import GantryConfig, Mapping, Motion, Travel
+from hal.gantry.config import GantryConfig, Mapping, Motion, Travel
+from hal.gantry.motion import jog_lines, plan_step
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 
 #: The soft limits' tolerance on targets rounded to the 0.001 mm that jog lines carry.

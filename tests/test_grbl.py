@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hal.grbl import (
+from hal.gantry.protocol import (
     ALARMS,
     ERRORS,
     CharacterCounter,

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from hal.conformance import BackendConformance
 from hal.sim import SimBackend
-from tests.hal_conformance import BackendConformance
 
 
 class TestSimConformance(BackendConformance):

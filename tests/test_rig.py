@@ -1,6 +1,6 @@
-"""The gantry head's camera (model/rig.py): the calibration file, where each photoreceptor sample
-falls in the frame, the arena geometry of the parallax correction, and the whole emulated camera
-path against the simulator's ray-cast photoreceptors.
+"""The gantry head's camera (hal/gantry/calibration.py): the calibration file, where each
+photoreceptor sample falls in the frame, the arena geometry of the parallax correction, and the
+whole emulated camera path against the simulator's ray-cast photoreceptors.
 
 The camera-path tests render for real: MUJOCO_GL must name a working OpenGL backend (egl when
 headless).
@@ -17,11 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; no displ
 import numpy as np
 import pytest
 
-from hal.sim import SimBackend
-from model import eyes
-from model.camera import Intrinsics
-from model.config import ACCEPT_RANGE, ARENA_RADIUS, EYE_HEIGHT, MAX_CENTRE_DISTANCE, MOUNT_RANGE
-from model.rig import (
+from hal.gantry.calibration import (
     Calibration,
     CalibrationError,
     HeadCamera,
@@ -29,6 +25,10 @@ from model.rig import (
     photo_from_frame,
     view_rotation,
 )
+from hal.sim import SimBackend
+from model import eyes
+from model.camera import Intrinsics
+from model.config import ACCEPT_RANGE, ARENA_RADIUS, EYE_HEIGHT, MAX_CENTRE_DISTANCE, MOUNT_RANGE
 
 ONE_LEVEL = 1.0 / eyes.SAMPLES
 #: Random head poses of the camera-path check; each gives two photoreceptor readings.

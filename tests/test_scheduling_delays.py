@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from hal.api import HalTimeout
-from hal.framegrab import FrameGrabber
-from hal.mjpeg import MjpegServer
+from hal.emulator.mjpeg import MjpegServer
+from hal.gantry.framegrab import FrameGrabber
 from tests.gantry_rig import CONFIG, connect, emulated_gantry
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,7 +79,7 @@ def test_a_grabber_clock_that_jumps_past_dead_after_does_not_condemn_a_working_c
 GRABBER_SCRIPT = textwrap.dedent(
     """
     import sys
-    from hal.framegrab import FrameGrabber
+    from hal.gantry.framegrab import FrameGrabber
 
     with FrameGrabber(sys.argv[1], read_timeout=0.5, stall_timeout=0.5, dead_after=1.0) as g:
         g.read(timeout=5.0)

@@ -16,7 +16,7 @@ import pytest
 
 from evolution.transfer import transfer
 from hal.api import HalError
-from hal.framegrab import FrameGrabber
+from hal.gantry.framegrab import FrameGrabber
 from hal.sim import SimBackend
 from tests.children import child
 from tests.gantry_rig import connect, emulated_gantry, quick_grabber, wait_stopped

@@ -1,10 +1,10 @@
-"""The motion watchdog's rule (hal/watchdog.py), on a clock the test moves by hand."""
+"""The motion watchdog's rule (hal/gantry/watchdog.py), on a clock the test moves by hand."""
 
 import threading
 
 import pytest
 
-from hal.watchdog import Watchdog
+from hal.gantry.watchdog import Watchdog
 
 
 class Clock:

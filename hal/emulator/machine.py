@@ -26,7 +26,7 @@ import threading
 import time
 import tty
 
-from hal.grbl import (
+from hal.gantry.protocol import (
     ALARMS,
     CYCLE_START,
     ERRORS,

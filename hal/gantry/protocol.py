@@ -22,6 +22,10 @@ FEED_HOLD = b"!"
 CYCLE_START = b"~"
 SOFT_RESET = b"\x18"
 JOG_CANCEL = b"\x85"
+#: The axes a GRBL-family controller reports, in the order of its status reports' positions.
+MACHINE_AXES = "XYZABC"
+#: The axes a camera's pan may be on: A, B or C (grblHAL), or Z (a 3-axis GRBL 1.1).
+PAN_AXES = ("A", "B", "C", "Z")
 
 STATES = ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep", "Tool")
 
@@ -211,30 +215,37 @@ def classify(raw: str) -> Line:
     return Line("other", text)
 
 
-def jog_line(dx: float, dy: float, da: float, feed: float) -> bytes:
-    """An incremental jog ``$J=G91 X.. Y.. A.. F..\\n`` (mm, mm, degrees, mm/min); zero axes are
-    left out. Values are rounded to 0.001."""
+def jog_line(dx: float, dy: float, da: float, feed: float, pan_axis: str = "A") -> bytes:
+    """An incremental jog ``$J=G91 X.. Y.. A.. F..\\n`` (mm, mm, degrees, mm/min), the pan on
+    ``pan_axis`` (A, B, C or Z); zero axes are left out. Values are rounded to 0.001."""
     for name, value in (("dx", dx), ("dy", dy), ("da", da), ("feed", feed)):
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
     if feed <= 0:
         raise ValueError(f"feed must be > 0 mm/min, got {feed!r}")
-    words = [f"{axis}{value:.3f}" for axis, value in (("X", dx), ("Y", dy), ("A", da))
-             if round(value, 3) != 0]  # fmt: skip
+    _check_pan_axis(pan_axis)
+    moves = (("X", dx), ("Y", dy), (pan_axis, da))
+    words = [f"{axis}{value:.3f}" for axis, value in moves if round(value, 3) != 0]
     if not words:
         raise ValueError("a jog needs a non-zero move on some axis")
     return ("$J=G91 " + " ".join(words) + f" F{feed:.1f}\n").encode("ascii")
 
 
-def jog_to(x: float, y: float, a: float, feed: float) -> bytes:
+def jog_to(x: float, y: float, a: float, feed: float, pan_axis: str = "A") -> bytes:
     """An absolute jog in machine coordinates ``$J=G53 X.. Y.. A.. F..\n`` (mm, mm, degrees,
-    mm/min), every axis given. Values are rounded to 0.001."""
+    mm/min), the pan on ``pan_axis``, every axis given. Values are rounded to 0.001."""
     for name, value in (("x", x), ("y", y), ("a", a), ("feed", feed)):
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
     if feed <= 0:
         raise ValueError(f"feed must be > 0 mm/min, got {feed!r}")
-    return f"$J=G53 X{x:.3f} Y{y:.3f} A{a:.3f} F{feed:.1f}\n".encode("ascii")
+    _check_pan_axis(pan_axis)
+    return f"$J=G53 X{x:.3f} Y{y:.3f} {pan_axis}{a:.3f} F{feed:.1f}\n".encode("ascii")
+
+
+def _check_pan_axis(pan_axis: str) -> None:
+    if pan_axis not in PAN_AXES:
+        raise ValueError(f"pan_axis must be one of {list(PAN_AXES)}, got {pan_axis!r}")
 
 
 class CharacterCounter:

@@ -193,7 +193,7 @@ class Calibration:
 
     def to_toml(self) -> str:
         lines = [
-            "# sagabot camera calibration (format: model/rig.py)",
+            "# sagabot camera calibration (format: hal/gantry/calibration.py)",
             f"width = {self.width}",
             f"height = {self.height}",
             f"threshold = {float(self.threshold)!r}",

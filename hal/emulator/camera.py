@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
-from hal.emulator import GrblEmulator
-from hal.gantry_config import GantryConfig
-from hal.mjpeg import MjpegServer
+from hal.emulator.machine import GrblEmulator
+from hal.emulator.mjpeg import MjpegServer
+from hal.gantry.calibration import Calibration, HeadCamera
+from hal.gantry.config import GantryConfig
 from model.config import WorldConfig
-from model.rig import Calibration, HeadCamera
 
 DEFAULT_FPS = 30.0
 

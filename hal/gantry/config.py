@@ -3,8 +3,10 @@ own soft limits, and the motion settings. Read from a TOML file (``configs/gantr
 key is checked, with errors naming the key and what was expected.
 
 The mapping: machine X = origin_x + sign_x * scale * x, Y = origin_y + sign_y * scale * y (mm),
-and the pan axis A = pan_offset + pan_sign * heading (degrees, heading unwrapped so that A turns
-continuously).
+and the pan axis (``mapping.pan_axis``: A by default; B, C, or Z on a 3-axis GRBL 1.1 whose Z
+drives the pan as a rotary axis) = pan_offset + pan_sign * heading (degrees, heading unwrapped so
+that it turns continuously). Everything else calls the pan "A" for short: ``travel.a``, the
+third machine coordinate of a target.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import os
 
 import numpy as np
 
+from hal.gantry.protocol import MACHINE_AXES, PAN_AXES
 from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 from model.tomlfile import load_toml
 
@@ -54,10 +57,18 @@ class Mapping:
     """Machine X, Y (mm) of the arena's centre."""
     signs: tuple[int, int] = (1, 1)
     """Machine X and Y direction (+1 or -1) of the arena's +x and +y."""
+    pan_axis: str = "A"
+    """The machine axis that turns the camera: "A" (the default), "B" or "C" on a grblHAL with
+    rotary axes, or "Z" on a 3-axis GRBL 1.1 whose Z drives the pan, in degrees."""
     pan_sign: int = 1
     """Direction of A (+1 or -1) for a counter-clockwise turn of the heading."""
     pan_offset: float = 0.0
     """A (degrees) at heading 0."""
+
+    @property
+    def pan_index(self) -> int:
+        """Where the pan axis is among the positions of a status report (X, Y, Z, A, B, C)."""
+        return MACHINE_AXES.index(self.pan_axis)
 
     def to_machine(self, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """(..., 3) machine X, Y (mm) and A (degrees) of arena positions (..., 2) and unwrapped
@@ -216,6 +227,8 @@ def _check(c: GantryConfig) -> None:
             f"serial.on_alarm_at_start must be one of {list(STARTUP_ACTIONS)}, got "
             f"{s.on_alarm_at_start!r}"
         )
+    if m.pan_axis not in PAN_AXES:
+        problems.append(f"mapping.pan_axis must be one of {list(PAN_AXES)}, got {m.pan_axis!r}")
     if m.scale <= 0:
         problems.append(f"mapping.scale must be > 0 mm per arena unit, got {m.scale}")
     for key, values in (("signs", m.signs), ("pan_sign", (m.pan_sign,))):

@@ -1,12 +1,12 @@
 """The gantry backend: the HAL API over a GRBL 1.1 / grblHAL cartesian gantry and a camera.
 
-Motion: the controller's wheel commands go through the wheeled robot's kinematics
-(hal/drive.py: same wheel base and top speed as the simulator); the resulting pose is followed
-by the gantry's X and Y axes and the camera's pan axis A (the mapping in hal/gantry_config.py).
-Each control timestep is cut into a few short incremental ``$J=G91`` jogs, streamed with
-character counting, and paced by the wall clock. Sensing: the photoreceptors are read off the
-camera frame at the projected sample directions (model/rig.py); bumpers and whiskers come from
-the measured pose and the arena's geometry.
+Motion: the controller's wheel commands go through the wheeled robot's kinematics (kinematics.py:
+same wheel base and top speed as the simulator); the resulting pose is followed by the gantry's X
+and Y axes and the camera's pan axis (A, B, C or Z: the mapping in config.py). Each control
+timestep is cut into a few short incremental ``$J=G91`` jogs (motion.py), streamed with character
+counting, and paced by the wall clock. Sensing: the photoreceptors are read off the camera frame
+at the projected sample directions (calibration.py); bumpers and whiskers come from the measured
+pose and the arena's geometry.
 
 Safety, in this code and not only in the firmware:
 
@@ -14,7 +14,7 @@ Safety, in this code and not only in the firmware:
   a step goes out);
 * a watchdog cancels the jog when no new step's jogs follow the last ones sent for
   ``motion.watchdog`` seconds, and never inside a step() (one that waits for room in the device's
-  buffer is still commanding: hal/watchdog.py); the next step continues from where the head
+  buffer is still commanding: hal/gantry/watchdog.py); the next step continues from where the head
   stopped;
 * motion is stopped (jog cancel; a feed hold if the head keeps moving) on close(), on every
   exception in the backend's calls (Ctrl-C included), and as soon as the device reports an error
@@ -44,17 +44,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 import serial
 
-from hal import grbl
 from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
-from hal.drive import step_pose, touch, wrap_angle, yaw_rate
-from hal.gantry_config import GantryConfig
-from hal.watchdog import Watchdog
+from hal.gantry import protocol
+from hal.gantry.calibration import Calibration, CalibrationError, photo_from_frame
+from hal.gantry.config import GantryConfig
+from hal.gantry.kinematics import touch, wrap_angle
+from hal.gantry.motion import jog_lines, plan_step
+from hal.gantry.watchdog import Watchdog
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
-from model.rig import Calibration, CalibrationError, photo_from_frame
 
 if TYPE_CHECKING:
-    from hal.framegrab import Frame, FrameGrabber
+    from hal.gantry.framegrab import Frame, FrameGrabber
 
 log = logging.getLogger(__name__)
 
@@ -84,61 +85,6 @@ _POLL_LEAD = 0.02
 READER_GRACE = 5.0
 #: Seconds between checks for a device fault while waiting for a camera frame.
 _FRAME_SLICE = 0.05
-
-
-def plan_step(
-    pose: np.ndarray,
-    heading: float,
-    motors: np.ndarray,
-    *,
-    config: GantryConfig,
-    world: WorldConfig,
-) -> tuple[np.ndarray, float, np.ndarray]:
-    """The machine targets of one control timestep: no I/O, so that it can be fuzzed.
-
-    Args:
-      pose: (3,) the commanded pose now: x, y, heading (wrapped).
-      heading: the same heading unwrapped (radians turned since the start), which the pan
-        axis follows.
-      motors: (2,) wheel commands in [-1, 1].
-
-    Returns:
-      the pose after the timestep (3,), its unwrapped heading, and the (jogs_per_step, 3)
-      machine targets along the arc, rounded to the 0.001 mm (degree) that jog lines carry.
-    """
-    m = config.motion
-    times = np.arange(1, m.jogs_per_step + 1) / m.jogs_per_step * m.control_dt
-    motors = np.repeat(np.asarray(motors, dtype=np.float64)[None], m.jogs_per_step, axis=0)
-    poses = step_pose(np.repeat(pose[None], m.jogs_per_step, axis=0), motors, times, world)
-    headings = heading + yaw_rate(motors, world) * times
-    machine = config.mapping.to_machine(poses[:, :2], headings)
-    return poses[-1], float(headings[-1]), np.round(machine, 3)
-
-
-def jog_lines(
-    start: np.ndarray, targets: np.ndarray, seconds: float, config: GantryConfig
-) -> list[bytes]:
-    """Incremental jog lines from machine target ``start`` through ``targets`` (K, 3), each
-    taking ``seconds``; refuses (HalError, nothing sent) if any target leaves the travel or the
-    arena. Moves that round to nothing are left out."""
-    outside = config.travel.outside(targets) | config.arena_outside(targets)
-    outside |= ~np.isfinite(targets).all(axis=-1)
-    if outside.any():
-        bad = targets[int(np.argmax(outside))]
-        raise HalError(
-            f"refusing to send a jog to machine X {bad[0]:.3f}, Y {bad[1]:.3f}, A {bad[2]:.3f}: "
-            f"it lies outside the travel (x {list(config.travel.x)}, y {list(config.travel.y)}, "
-            f"a {list(config.travel.a)}) or puts the robot outside the arena"
-        )
-    lines = []
-    previous = np.round(start, 3)
-    for point in targets:
-        delta = np.round(point - previous, 3)
-        if np.any(delta != 0):
-            distance = float(np.sqrt((delta**2).sum()))
-            lines.append(grbl.jog_line(*delta, feed=distance / seconds * 60.0))
-        previous = point
-    return lines
 
 
 class GantryBackend(Backend):
@@ -189,8 +135,8 @@ class GantryBackend(Backend):
         self._cond = threading.Condition()
         self._write_lock = threading.Lock()
         self._pending: collections.deque[tuple[bytes, float]] = collections.deque()
-        self._counter = grbl.CharacterCounter(self.config.serial.rx_buffer)
-        self._status: grbl.Status | None = None
+        self._counter = protocol.CharacterCounter(self.config.serial.rx_buffer)
+        self._status: protocol.Status | None = None
         self._status_time = -math.inf
         self._fault: HalError | None = None
         self._link_lost = False
@@ -249,7 +195,7 @@ class GantryBackend(Backend):
     def _connect(self) -> None:
         """Soft-reset to learn the device's state, then unlock or home only as configured."""
         s = self.config.serial
-        self._write(grbl.SOFT_RESET)
+        self._write(protocol.SOFT_RESET)
         self._wait(lambda: self._banners > 0, s.banner_timeout,
                    f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
                    f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
@@ -266,12 +212,8 @@ class GantryBackend(Backend):
                 "the device reports work positions (WPos) without a work offset: set $10=1 "
                 "so that its status reports give machine positions (MPos)"
             )
-        if len(status.mpos) < 4:
-            raise HalFault(
-                f"the device reports {len(status.mpos)} axes; the pan needs a fourth axis A "
-                "(grblHAL with 4 axes)"
-            )
         self._axes = len(status.mpos)
+        self._check_axes()
         if status.state == "Alarm":
             self._leave_start_alarm()
         self._send(b"$$\n")
@@ -282,7 +224,7 @@ class GantryBackend(Backend):
 
     def _leave_start_alarm(self) -> None:
         action = self.config.serial.on_alarm_at_start
-        seen = ", ".join(f"ALARM:{c} ({grbl.alarm_meaning(c)})" for c in self._alarms) or (
+        seen = ", ".join(f"ALARM:{c} ({protocol.alarm_meaning(c)})" for c in self._alarms) or (
             "no ALARM line since we connected (locked before: at power-up with homing enabled, "
             "or by an alarm in an earlier session)"
         )
@@ -306,7 +248,7 @@ class GantryBackend(Backend):
             try:
                 self._wait_answered(timeout=HOMING_TIMEOUT)
             except BaseException:
-                self._write(grbl.SOFT_RESET)  # a feed hold does not stop a homing cycle
+                self._write(protocol.SOFT_RESET)  # a feed hold does not stop a homing cycle
                 raise
         else:
             self._send(b"$X\n")
@@ -316,30 +258,70 @@ class GantryBackend(Backend):
             codes = ", ".join(f"ALARM:{c}" for c in self._alarms) or "no alarm code"
             raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
 
+    def _check_axes(self) -> None:
+        """HalFault, saying what to set, if the pan axis is not among the device's axes."""
+        mapping = self.config.mapping
+        have = protocol.MACHINE_AXES[: self._axes]
+        if mapping.pan_index < self._axes:
+            return
+        if self._axes == 3:
+            hint = (
+                'for a 3-axis GRBL 1.1 whose Z drives the pan, set pan_axis = "Z" under '
+                '[mapping] in the gantry config (README: "A 3-axis GRBL 1.1")'
+            )
+        else:
+            hint = f"set pan_axis under [mapping] to one of {[a for a in have if a in 'ZABC']}"
+        raise HalFault(
+            f"the device on {self.port} reports {self._axes} axes ({', '.join(have)}) but the pan "
+            f"is configured on {mapping.pan_axis} (mapping.pan_axis): {hint}"
+        )
+
     def _check_machine(self) -> None:
-        """Warn where the device's own settings ($110.. max rates, $130.. max travel) cannot
-        give what the configuration asks: the head would lag, or the firmware refuse moves."""
-        found = self.machine_settings
-        m, w = self.config.mapping, self.world
-        need_xy = w.top_speed * m.scale * 60.0
-        need_a = math.degrees(2.0 * w.top_speed / w.wheel_base) * 60.0
-        for axis, key, need, unit in (("X", 110, need_xy, "mm"), ("Y", 111, need_xy, "mm"),
-                                      ("A", 113, need_a, "degrees")):  # fmt: skip
-            if key in found and found[key] < need:
-                log.warning(
-                    "gantry: $%d (%s max rate) is %g %s/min but the robot's top speed needs %g: "
-                    "the head will lag the controller", key, axis, found[key], unit, need
-                )  # fmt: skip
+        """Warn where the device's own settings cannot give what the configuration asks: max
+        rates ($110.., units/min) below the robot's top speed and turn rate, accelerations
+        ($120.., units/s^2) that cannot reach them within one control timestep (the head would
+        lag the controller), or max travel ($130..) shorter than our own travel (the firmware
+        would refuse moves)."""
+        for key, axis, what, need, have, unit in self._shortfalls():
+            log.warning(
+                "gantry: $%d (%s %s) is %g %s but the controller needs %g: the head will lag "
+                "the controller", key, axis, what, have, unit, need
+            )  # fmt: skip
+        settings = self.machine_settings
         for axis, key, (low, high) in (("X", 130, self.config.travel.x),
                                        ("Y", 131, self.config.travel.y)):  # fmt: skip
-            if key in found and high - low > found[key] + 1e-6:
+            if key in settings and high - low > settings[key] + 1e-6:
                 log.warning(
                     "gantry: travel.%s spans %g mm but the machine's $%d max travel is %g mm",
-                    axis.lower(), high - low, key, found[key],
+                    axis.lower(), high - low, key, settings[key],
                 )  # fmt: skip
 
+    def _shortfalls(self) -> list[tuple[int, str, str, float, float, str]]:
+        """The device's rate and acceleration settings that fall short of the controller's
+        needs: (setting, axis, what, needed, set, unit) each. The top speed and turn rate need
+        $110, $111 and the pan's max rate; reaching them from rest within one control timestep
+        needs the accelerations."""
+        m, w, dt = self.config.mapping, self.world, self.config.motion.control_dt
+        speed = w.top_speed * m.scale  # mm/s
+        turn = math.degrees(2.0 * w.top_speed / w.wheel_base)  # degrees/s
+        pan = m.pan_index
+        wanted = [
+            (110, "X", "max rate", speed * 60.0, "mm/min"),
+            (111, "Y", "max rate", speed * 60.0, "mm/min"),
+            (110 + pan, m.pan_axis, "max rate", turn * 60.0, "degrees/min"),
+            (120, "X", "acceleration", speed / dt, "mm/s^2"),
+            (121, "Y", "acceleration", speed / dt, "mm/s^2"),
+            (120 + pan, m.pan_axis, "acceleration", turn / dt, "degrees/s^2"),
+        ]
+        settings = self.machine_settings
+        return [
+            (key, axis, what, need, settings[key], unit)
+            for key, axis, what, need, unit in wanted
+            if key in settings and settings[key] < need - 1e-9
+        ]
+
     def _camera(self, camera: FrameGrabber | int | str) -> None:
-        from hal.framegrab import FrameGrabber
+        from hal.gantry.framegrab import FrameGrabber
 
         if isinstance(camera, FrameGrabber):
             self._grabber = camera
@@ -398,7 +380,7 @@ class GantryBackend(Backend):
             if text is None and not self._connecting:
                 return HalFault(f"garbled bytes from the device: {raw!r}")
             return None
-        line = grbl.classify(text)
+        line = protocol.classify(text)
         with self._cond:
             self._cond.notify_all()
             if line.kind == "banner":
@@ -424,11 +406,11 @@ class GantryBackend(Backend):
                 if line.kind == "error":
                     return HalFault(
                         f"the device answered error:{line.code} "
-                        f"({grbl.error_meaning(line.code)}) to {sent.decode().strip()!r}"
+                        f"({protocol.error_meaning(line.code)}) to {sent.decode().strip()!r}"
                     )
             elif line.kind == "status":
                 try:
-                    status = grbl.parse_status(text, wco=self._wco)
+                    status = protocol.parse_status(text, wco=self._wco)
                 except ValueError as error:
                     return HalFault(f"garbled status report from the device: {error}")
                 if "WCO" in status.fields:
@@ -443,7 +425,7 @@ class GantryBackend(Backend):
             elif line.kind == "alarm":
                 self._alarms.append(line.code)
                 return HalFault(
-                    f"the device raised ALARM:{line.code} ({grbl.alarm_meaning(line.code)}); "
+                    f"the device raised ALARM:{line.code} ({protocol.alarm_meaning(line.code)}); "
                     "it is locked until an operator unlocks ($X) or homes ($H) it - never "
                     "done automatically"
                 )
@@ -486,7 +468,7 @@ class GantryBackend(Backend):
         if self._link_lost or self._link is None:
             return
         with contextlib.suppress(HalFault):
-            self._write(grbl.JOG_CANCEL)
+            self._write(protocol.JOG_CANCEL)
 
     def _wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
         """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
@@ -550,10 +532,10 @@ class GantryBackend(Backend):
     def _wait_answered(self, timeout: float) -> None:
         self._wait(lambda: not self._pending, timeout, self._no_answer_message())
 
-    def _poll(self, timeout: float | None = None, *, faults: bool = True) -> grbl.Status:
+    def _poll(self, timeout: float | None = None, *, faults: bool = True) -> protocol.Status:
         """A fresh status report (``?``), or HalTimeout after ``timeout`` (answer_timeout)."""
         asked = time.monotonic()
-        self._write(grbl.STATUS_QUERY)
+        self._write(protocol.STATUS_QUERY)
         timeout = self.config.serial.answer_timeout if timeout is None else timeout
         self._wait(lambda: self._status_time >= asked, timeout,
                    f"no status report from the gantry on {self.port} within {timeout:g} s",
@@ -566,7 +548,7 @@ class GantryBackend(Backend):
         if status is None or time.monotonic() - self._status_time > max_age:
             status = self._poll()
         mpos = status.mpos
-        return np.array([mpos[0], mpos[1], mpos[3]])
+        return np.array([mpos[0], mpos[1], mpos[self.config.mapping.pan_index]])
 
     def _arena_pose(self, machine: np.ndarray) -> np.ndarray:
         """(3,) arena x, y and wrapped heading of machine X, Y, A."""
@@ -614,7 +596,7 @@ class GantryBackend(Backend):
                         "after a jog cancel and a feed hold: use its emergency stop"
                     )
                 if status is not None and status.state in ("Jog", "Run"):
-                    self._write(grbl.FEED_HOLD)
+                    self._write(protocol.FEED_HOLD)
                 held, deadline = True, time.monotonic() + STOP_TIMEOUT
 
     # The HAL API.
@@ -636,8 +618,9 @@ class GantryBackend(Backend):
         """The X/Y and A feeds (mm/min, degrees/min) a move to a start pose can reach: the
         configured ones, or the machine's own max rates ($110, $111, $113) where lower."""
         m, found = self.config.motion, self.machine_settings
+        pan = 110 + self.config.mapping.pan_index
         xy = min([m.move_feed] + [found[k] for k in (110, 111) if found.get(k, 0) > 0])
-        a = min([m.pan_feed] + [found[k] for k in (113,) if found.get(k, 0) > 0])
+        a = min([m.pan_feed] + [found[k] for k in (pan,) if found.get(k, 0) > 0])
         return xy, a
 
     def _move_to(self, pose: np.ndarray) -> None:
@@ -656,7 +639,7 @@ class GantryBackend(Backend):
         seconds = max(xy / xy_feed, da / a_feed) * 60.0
         feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else xy_feed
         if xy > ARRIVED or da > ARRIVED:
-            self._send(grbl.jog_to(*target, feed=feed))
+            self._send(protocol.jog_to(*target, feed=feed, pan_axis=self.config.mapping.pan_axis))
             deadline = time.monotonic() + 2.0 * seconds + 2.0
             while np.abs(self._measured(max_age=0.0) - target).max() > ARRIVED or (
                 self._status.state != "Idle"
@@ -686,7 +669,7 @@ class GantryBackend(Backend):
 
     def _eye_pixels(self, pose: np.ndarray) -> np.ndarray:
         """The samples' pixels at the measured pose, corrected for the camera's offset from the
-        photoreceptors (model/rig.py); the far-away ones where a near point leaves the views."""
+        photoreceptors (calibration.py); the far-away ones where a near point leaves the views."""
         try:
             return self.calibration.eye_pixels(
                 *self._eyes, pose=pose, wall_height=self.config.wall_height
@@ -741,7 +724,7 @@ class GantryBackend(Backend):
             self._raise_fault()
             self._check_answers()
             if not polled and left <= _POLL_LEAD:
-                self._write(grbl.STATUS_QUERY)
+                self._write(protocol.STATUS_QUERY)
                 polled = True
             time.sleep(min(left, _POLL))
         self._tick = deadline

@@ -1,6 +1,9 @@
 """The HAL conformance suite: what every backend must do. A backend's test module subclasses
 :class:`BackendConformance` and says how to make one (``make_backend``), where a robot may safely
-start (``start_poses``), and how to tell its motors are stopped (``motors_stopped``)."""
+start (``start_poses``), and how to tell its motors are stopped (``motors_stopped``). It needs
+pytest (the ``test`` extra); a conftest.py that calls
+``pytest.register_assert_rewrite("hal.conformance")`` before importing it gets failures that show
+the values compared."""
 
 from __future__ import annotations
 

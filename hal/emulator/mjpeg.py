@@ -1,5 +1,5 @@
 """An MJPEG-over-HTTP camera on 127.0.0.1: the emulated gantry's camera, and a source with faults
-on demand for testing the frame grabber (hal/framegrab.py).
+on demand for testing the frame grabber (hal/gantry/framegrab.py).
 
 ``GET /stream.mjpg`` answers ``multipart/x-mixed-replace`` with one JPEG part per frame, each
 with its own ``Content-Type`` and ``Content-Length``, as IP cameras and ``mjpg-streamer`` do;
