@@ -18,7 +18,14 @@ from hal.gantry.backend import GantryBackend
 from hal.gantry.calibration import Calibration
 from hal.gantry.config import SerialSettings
 from hal.gantry.framegrab import FrameGrabber
-from hal.gantry.protocol import ALARMS, ERRORS, JOG_CANCEL, alarm_meaning, error_meaning
+from hal.gantry.protocol import (
+    ALARMS,
+    ERRORS,
+    JOG_CANCEL,
+    STATUS_QUERY,
+    alarm_meaning,
+    error_meaning,
+)
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_for, wait_stopped
 
 
@@ -168,6 +175,26 @@ def test_the_watchdog_stops_a_lagging_machine_long_before_its_queue_runs_dry():
         robot.drive(np.zeros((1, 2)))
         robot.step()
         np.testing.assert_allclose(robot._commanded, stopped, atol=0.01)
+
+
+def test_a_stop_sends_one_jog_cancel_however_long_the_head_takes_to_stop():
+    """GRBL 1.1 must not get a jog cancel while one is still stopping the head (a second one
+    has left a real device deaf to lines): a machine that takes half a second to decelerate
+    gets one cancel from the watchdog and close() together, and no other stop byte."""
+    sluggish = MachineSettings(start=CENTRE, acceleration=(90.0, 90.0, 200.0, 30000.0))
+    with emulated_gantry(settings=sluggish) as (emulator, camera):
+        robot = connect(emulator, camera)
+        try:
+            robot.reset(np.array([[0.0, 0.0, 0.0]]))
+            robot.drive(np.ones((1, 2)))
+            for _ in range(8):
+                robot.step()
+            last_step = time.monotonic()
+        finally:
+            robot.close()
+        assert not emulator.moving
+        stops = [b for t, b in emulator.realtime if t > last_step and b != STATUS_QUERY]
+        assert stops == [JOG_CANCEL]
 
 
 def test_ctrl_c_in_a_step_stops_the_motion_at_once(rig):

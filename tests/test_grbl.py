@@ -1,5 +1,7 @@
 """The GRBL 1.1 / grblHAL protocol pieces, on real report strings."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,8 @@ from hal.gantry.protocol import (
     classify,
     error_meaning,
     jog_line,
+    jog_to,
+    parse_build_info,
     parse_status,
 )
 
@@ -93,6 +97,57 @@ def test_jog_lines_are_incremental_with_feed_and_skip_zero_axes():
         jog_line(float("nan"), 0.0, 0.0, 100.0)
     with pytest.raises(ValueError, match="non-zero"):
         jog_line(0.0, 0.0004, 0.0, 100.0)
+
+
+@pytest.mark.parametrize("axis", ["A", "B", "C", "Z"])
+def test_the_pan_goes_on_the_configured_axis(axis):
+    assert jog_line(1.0, 0.0, 90.0, 600.0, pan_axis=axis) == (
+        f"$J=G91 X1.000 {axis}90.000 F600.0\n".encode()
+    )
+    assert jog_to(1.0, 2.0, 3.0, 600.0, pan_axis=axis) == (
+        f"$J=G53 X1.000 Y2.000 {axis}3.000 F600.0\n".encode()
+    )
+
+
+def test_a_pan_axis_that_is_not_rotary_or_extra_is_refused():
+    with pytest.raises(ValueError, match=r"pan_axis must be one of \['A', 'B', 'C', 'Z'\]"):
+        jog_line(1.0, 0.0, 1.0, 600.0, pan_axis="Y")
+
+
+@pytest.mark.parametrize(
+    ("lines", "version", "blocks", "rx", "axes"),
+    [
+        # GRBL 1.1h as built from its sources, and a release build's
+        (["[VER:1.1h.20190830:]", "[OPT:V,15,128]"], "1.1h.20190830", 15, 128, None),
+        (["[VER:1.1h.20190825:my gantry]", "[OPT:VL,15,128]"], "1.1h.20190825", 15, 128, None),
+        # grblHAL: extended OPT (axes, tools), AXS and more lines
+        (
+            [
+                "[VER:1.1f.20230917:]",
+                "[OPT:VNMSL,35,1024,4,0]",
+                "[AXS:4:XYZA]",
+                "[NEWOPT:ENUMS,RT+,HOME,TC,SED]",
+                "[FIRMWARE:grblHAL]",
+            ],
+            "1.1f.20230917",
+            35,
+            1024,
+            "XYZA",
+        ),
+        ([], None, None, None, None),  # a device that says nothing of itself
+    ],
+)
+def test_build_info_gives_the_planner_rx_buffer_and_axes(lines, version, blocks, rx, axes):
+    info = parse_build_info(lines)
+    assert (info.version, info.planner_blocks, info.rx_buffer, info.axes) == (
+        version, blocks, rx, axes
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("bad", ["[OPT:V,15]", "[OPT:V,x,128]", "[AXS:4:XYZ]", "[AXS:n:XYZA]"])
+def test_build_info_that_cannot_be_read_is_refused_naming_the_line(bad):
+    with pytest.raises(ValueError, match=re.escape(bad)):
+        parse_build_info(["[VER:1.1h.20190830:]", bad])
 
 
 def test_character_counting_never_overflows_the_rx_buffer():

@@ -65,6 +65,14 @@ _POLL = 0.01
 STATUS_MAX_AGE = 0.05
 #: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
 POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
+#: Alarms after which GRBL answers nothing, not even a status query, until a soft reset.
+CRITICAL_ALARMS = frozenset({1, 2})
+#: Soft resets sent, banner_timeout / RESET_TRIES apart, before a device is given up as silent.
+RESET_TRIES = 3
+#: Seconds a stop waits for a status report at a time.
+_STOP_POLL = 0.1
+#: Seconds a stop takes at most, when the device's rates and accelerations are not known.
+_DEFAULT_STOP_TIME = 0.5
 #: Seconds without a line from the device after its reset banner before connecting goes on.
 QUIET = 0.1
 #: Seconds a homing cycle at connect may take.
@@ -141,6 +149,19 @@ class GantryBackend(Backend):
         self._fault: HalError | None = None
         self._link_lost = False
         self._banners = 0
+        #: A soft reset of ours is under way: its banner, and what the device says before it,
+        #: are expected.
+        self._resetting = False
+        #: A jog cancel has been sent and no status report since has shown the state leave Jog:
+        #: GRBL 1.1 must not be sent another (a cancel during a cancel can leave it deaf).
+        self._cancel_sent = False
+        #: The device raised ALARM:1 or 2 and answers nothing, not even ``?``, until reset.
+        self._critical = False
+        #: The device's planner blocks, from ``$I`` (None: not reported).
+        self.planner_blocks: int | None = None
+        #: Where the pan is among a status report's positions (from ``$I``'s AXS where given).
+        self._pan_index = self.config.mapping.pan_index
+        self._messages: list[str] = []  # the [...] lines while connecting
         #: The device's $N settings as read at connect ($$).
         self.machine_settings: dict[int, float] = {}
         self._last_line = time.monotonic()
@@ -218,6 +239,11 @@ class GantryBackend(Backend):
             self._leave_start_alarm()
         self._send(b"$$\n")
         self._wait_answered(timeout=s.answer_timeout)
+        with self._cond:
+            self._messages.clear()
+        self._send(b"$I\n")
+        self._wait_answered(timeout=s.answer_timeout)
+        self._learn_build()
         self._check_machine()
         self._connecting = False
         self._raise_fault()
@@ -257,6 +283,32 @@ class GantryBackend(Backend):
         if status.state == "Alarm":
             codes = ", ".join(f"ALARM:{c}" for c in self._alarms) or "no alarm code"
             raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
+
+    def _learn_build(self) -> None:
+        """What ``$I`` told: the RX buffer and planner sizes, and where the axes are."""
+        try:
+            info = protocol.parse_build_info(self._messages)
+        except ValueError as error:
+            raise HalFault(f"the gantry on {self.port}: {error}") from error
+        rx = info.rx_buffer
+        if rx is not None and rx != self.config.serial.rx_buffer:
+            log.info(
+                "gantry: the device's RX buffer is %d bytes ($I), not serial.rx_buffer = %d: "
+                "using the device's", rx, self.config.serial.rx_buffer
+            )  # fmt: skip
+        if rx is not None:
+            with self._cond:
+                self._counter = protocol.CharacterCounter(rx)
+        self.planner_blocks = info.planner_blocks
+        pan = self.config.mapping.pan_axis
+        if info.axes is not None:
+            if info.axes[:2] != "XY" or pan not in info.axes:
+                raise HalFault(
+                    f"the device on {self.port} has the axes {info.axes} ($I) but the gantry "
+                    f"needs X, Y and the pan on {pan} (mapping.pan_axis): set pan_axis under "
+                    f"[mapping] to one of {list(info.axes[2:])}"
+                )
+            self._pan_index = info.axes.index(pan)
 
     def _check_axes(self) -> None:
         """HalFault, saying what to set, if the pan axis is not among the device's axes."""
@@ -304,7 +356,7 @@ class GantryBackend(Backend):
         m, w, dt = self.config.mapping, self.world, self.config.motion.control_dt
         speed = w.top_speed * m.scale  # mm/s
         turn = math.degrees(2.0 * w.top_speed / w.wheel_base)  # degrees/s
-        pan = m.pan_index
+        pan = self._pan_index
         wanted = [
             (110, "X", "max rate", speed * 60.0, "mm/min"),
             (111, "Y", "max rate", speed * 60.0, "mm/min"),
@@ -385,21 +437,25 @@ class GantryBackend(Backend):
             self._cond.notify_all()
             if line.kind == "banner":
                 self._banners += 1
+                if self._resetting:
+                    self._resetting = False
+                    self._critical = False
+                    return None
                 if not self._connecting:
                     return HalFault(
                         f"the device reset itself ({text!r}): queued motion was dropped and its "
                         "position may be lost"
                     )
                 return None
-            if line.kind == "alarm" and self._connecting:
+            if line.kind == "alarm" and (self._connecting or self._resetting):
                 self._alarms.append(line.code)  # GRBL reports ALARM:3 before its banner
                 return None
             if self._connecting and self._banners == 0:
                 return None  # boot noise or the end of someone else's session
             if line.kind in ("ok", "error"):
                 if not self._pending:
-                    if self._connecting:
-                        return None
+                    if self._connecting or self._resetting:
+                        return None  # the answer to a line our reset has voided
                     return HalFault(f"{text!r} arrived with no line in flight: stream lost")
                 sent, _ = self._pending.popleft()
                 self._counter.answered()
@@ -422,8 +478,11 @@ class GantryBackend(Backend):
                     )
                 self._status = status
                 self._status_time = time.monotonic()
+                if status.state != "Jog":
+                    self._cancel_sent = False  # a cancel, if any, is over
             elif line.kind == "alarm":
                 self._alarms.append(line.code)
+                self._critical = line.code in CRITICAL_ALARMS
                 return HalFault(
                     f"the device raised ALARM:{line.code} ({protocol.alarm_meaning(line.code)}); "
                     "it is locked until an operator unlocks ($X) or homes ($H) it - never "
@@ -431,6 +490,8 @@ class GantryBackend(Backend):
                 )
             elif line.kind in ("message", "startup"):
                 log.info("gantry: %s", text)
+                if self._connecting and line.kind == "message":
+                    self._messages.append(text)
             elif line.kind == "setting":
                 key, _, value = text[1:].partition("=")
                 with contextlib.suppress(ValueError):
@@ -461,14 +522,26 @@ class GantryBackend(Backend):
                 raise HalFault(f"the serial link to {self.port} broke: {error}") from error
 
     def _halt(self) -> None:
-        """Cancel the jog now (the real-time byte skips the line queue); never raises. The head
+        """Stop the motion now (a real-time byte skips the line queue); never raises. The head
         may stop short of the target last sent, so the next step starts from where it is."""
         self._tripped = True
         self._motion_watch.disarm()
+        self._cancel()
+
+    def _cancel(self) -> None:
+        """One jog cancel per jog: none while one sent is still stopping the head (GRBL 1.1
+        ignores a second at best; a device went deaf to lines after one). A jog that GRBL
+        started as a cycle (state Run) ignores a jog cancel: it gets a feed hold. Never
+        raises."""
         if self._link_lost or self._link is None:
             return
+        with self._cond:
+            if self._cancel_sent or self._resetting:
+                return
+            run = self._status is not None and self._status.state == "Run"
+            self._cancel_sent = not run
         with contextlib.suppress(HalFault):
-            self._write(protocol.JOG_CANCEL)
+            self._write(protocol.FEED_HOLD if run else protocol.JOG_CANCEL)
 
     def _wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
         """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
@@ -521,13 +594,29 @@ class GantryBackend(Backend):
         )
 
     def _check_answers(self) -> None:
-        """HalTimeout if the oldest unanswered line has waited longer than answer_timeout (and
-        the reader has drained the link since)."""
+        """If the oldest unanswered line has waited longer than answer_timeout (and the reader
+        has drained the link since): HalTimeout where the device answers no status query
+        either; where it does and is moving, the line waits for room in the planner and gets
+        one more answer_timeout; a stopped device that takes no lines is soft-reset and the
+        fault raised."""
+        timeout = self.config.serial.answer_timeout
         with self._cond:
-            if self._pending:
-                message = self._no_answer_message()
-                if self._overdue(self._pending[0][1] + self.config.serial.answer_timeout, message):
-                    raise HalTimeout(message)
+            if not self._pending:
+                return
+            since = self._pending[0][1]
+            message = self._no_answer_message()
+            if not self._overdue(since + timeout, message):
+                return
+        try:
+            status = self._poll(min(_STOP_POLL * 2, timeout))
+        except HalTimeout:
+            raise HalTimeout(message) from None
+        if status.state in ("Jog", "Run", "Hold"):
+            if time.monotonic() < since + 2 * timeout:
+                return
+            raise HalTimeout(f"{message}, while the device is in {status.state}")
+        if self._deafened():
+            self._raise_fault()
 
     def _wait_answered(self, timeout: float) -> None:
         self._wait(lambda: not self._pending, timeout, self._no_answer_message())
@@ -548,7 +637,7 @@ class GantryBackend(Backend):
         if status is None or time.monotonic() - self._status_time > max_age:
             status = self._poll()
         mpos = status.mpos
-        return np.array([mpos[0], mpos[1], mpos[self.config.mapping.pan_index]])
+        return np.array([mpos[0], mpos[1], mpos[self._pan_index]])
 
     def _arena_pose(self, machine: np.ndarray) -> np.ndarray:
         """(3,) arena x, y and wrapped heading of machine X, Y, A."""
@@ -567,37 +656,144 @@ class GantryBackend(Backend):
                 )
 
     def _stop_and_wait(self) -> None:
-        """Stop the motion and wait until the device reports Idle (or Alarm, which has stopped
-        it): the jog cancel is repeated, in case a byte was lost, and a feed hold follows if the
-        head keeps moving. HalTimeout if it does not stop or does not say so."""
-        start = time.monotonic()
-        deadline = start + STOP_TIMEOUT
-        held = False
-        state = "unknown"
+        """Stop the motion and wait until the device reports it stopped (Idle, Alarm or
+        Hold:0) with every line answered, or has been soft-reset (which stops the steppers at
+        once and voids every line in flight).
+
+        One jog cancel per jog, and nothing else decided until the state has left Jog: lines
+        still in the device's buffer run after a cancel, and their jog is cancelled in turn. A
+        jog that GRBL started as a cycle (Run, which ignores a jog cancel) is held, and the hold
+        soft-reset once the head has stopped (no alarm, position kept). A device that sends
+        nothing for answer_timeout (GRBL after ALARM:1 or 2 answers nothing until reset) is
+        soft-reset, and so is one that answers status queries but takes no more lines (the
+        fault is recorded). If the head has not stopped when any deceleration would have
+        ended, the cancel is sent once more (it may have been lost), then a feed hold, then a
+        soft reset: the fault is recorded, as the position may be lost. HalTimeout where not
+        even a soft reset gets an answer."""
+        patience = self._stop_time() + STOP_TIMEOUT
+        started = time.monotonic()
+        deadline = started + patience
+        escalations = 0
         while True:
-            self._halt()
+            self._cancel()
             status = None
             with contextlib.suppress(HalTimeout):
-                status = self._poll(0.1, faults=False)
-                state = (
-                    status.state if status.substate is None else f"{status.state}:{status.substate}"
-                )
-            # Lines still in the device's receive buffer are parsed after a jog cancel: wait
-            # for their answers (or, if answers are being lost, a while) and cancel again.
-            drained = (
-                not self._pending or time.monotonic() - start > self.config.serial.answer_timeout
-            )
-            if state in ("Idle", "Alarm", "Hold:0") and drained:
-                return
-            if time.monotonic() > deadline:
-                if held:
-                    raise HalTimeout(
-                        f"the gantry on {self.port} did not report stopping (state {state}) "
-                        "after a jog cancel and a feed hold: use its emergency stop"
-                    )
-                if status is not None and status.state in ("Jog", "Run"):
+                status = self._poll(_STOP_POLL, faults=False)
+            now = time.monotonic()
+            state = "unknown (no status report could be read)"
+            if status is None:
+                # Silent since we began to ask, not merely garbled (or not asked for a while).
+                quiet = now - max(self._last_line, started) >= self.config.serial.answer_timeout
+                if self._critical or quiet:
+                    self._reset_to_stop("it sends nothing, not even a status report")
+                    return
+            else:
+                state = status.state
+                if status.substate is not None:
+                    state = f"{status.state}:{status.substate}"
+                if state in ("Idle", "Alarm", "Hold:0"):
+                    if self._pending and self._deafened():
+                        return  # soft-reset, and the fault recorded
+                    if self._pending:
+                        continue  # their answers come; a jog they start is cancelled in turn
+                    if state == "Hold:0":
+                        self._reset_to_stop("a held cycle is flushed so (stopped: no alarm)")
+                    return
+                if state == "Run":  # a jog cancel does nothing to a cycle
                     self._write(protocol.FEED_HOLD)
-                held, deadline = True, time.monotonic() + STOP_TIMEOUT
+            if now > deadline:
+                escalations += 1
+                deadline = now + patience
+                if escalations == 1:
+                    with self._cond:
+                        self._cancel_sent = False  # the cancel may have been lost
+                elif escalations == 2:
+                    self._write(protocol.FEED_HOLD)
+                else:
+                    self._reset_to_stop(
+                        f"it did not stop (state {state}) after a jog cancel and a feed hold"
+                    )
+                    self._fail(
+                        HalFault(
+                            f"the gantry on {self.port} did not report stopping (state {state}) "
+                            "after a jog cancel and a feed hold; it was soft-reset, which stops "
+                            "the steppers at once: its position may be lost, home it ($H)"
+                        )
+                    )
+                    return
+
+    def _reset_to_stop(self, why: str) -> None:
+        """Soft-reset the device to stop it; HalTimeout if not even that gets an answer."""
+        if not self._soft_reset(why):
+            raise HalTimeout(
+                f"the gantry on {self.port} sent no banner within "
+                f"{self.config.serial.banner_timeout:g} s of a soft reset ({why}): it may still "
+                "be moving, use its emergency stop"
+            )
+
+    def _stop_time(self) -> float:
+        """Seconds the slowest axis takes to stop from its max rate at its acceleration, from
+        the device's settings ($110.., $120..)."""
+        found = self.machine_settings
+        times = [
+            found[110 + i] / 60.0 / found[120 + i]
+            for i in (0, 1, self._pan_index)
+            if found.get(110 + i, 0) > 0 and found.get(120 + i, 0) > 0
+        ]
+        return max(times) if times else _DEFAULT_STOP_TIME
+
+    def _soft_reset(self, why: str) -> bool:
+        """Soft-reset the device (0x18) and wait for its banner; whether it came. The reset
+        voids the device's RX buffer, its planner and every line in flight; it keeps the machine
+        position, and raises ALARM:3 only if the head was moving."""
+        log.warning("gantry on %s: soft reset: %s", self.port, why)
+        with self._cond:
+            banners = self._banners
+            self._resetting = True
+            self._pending.clear()
+            self._counter.reset()
+            self._cancel_sent = False
+        timeout = self.config.serial.banner_timeout / RESET_TRIES
+        for _ in range(RESET_TRIES):  # the byte, or the banner, may be lost on the way
+            try:
+                self._write(protocol.SOFT_RESET)
+                self._wait(lambda: self._banners > banners, timeout, "no banner", faults=False)
+                break
+            except HalTimeout:
+                continue
+            except HalFault:
+                break
+        if self._banners == banners:
+            with self._cond:
+                self._resetting = False
+            return False
+        # Let what follows the banner (the unlock message, startup blocks) come in.
+        deadline = time.monotonic() + self.config.serial.banner_timeout
+        while time.monotonic() - self._last_line < QUIET and time.monotonic() < deadline:
+            time.sleep(_POLL)
+        return True
+
+    def _deafened(self) -> bool:
+        """If the oldest line in flight has gone unanswered for ``answer_timeout`` while the
+        device is stopped and answers status queries, soft-reset it and record the fault;
+        whether it was."""
+        with self._cond:
+            if not self._pending:
+                return False
+            sent, since = self._pending[0]
+            message = self._no_answer_message()
+            if not self._overdue(since + self.config.serial.answer_timeout, message):
+                return False
+        reset = self._soft_reset(f"no answer to {sent.decode().strip()!r} while stopped")
+        error = HalFault(
+            f"{message}, though it answers status queries and is not moving: the line was lost on "
+            "the way, or the device stopped taking lines (GRBL 1.1 has been seen to after jog "
+            "cancels); it was soft-reset"
+            + ("" if reset else " but sent no banner after it")
+            + ": motion is stopped and the machine position kept"
+        )
+        self._fail(error)
+        return True
 
     # The HAL API.
     def _reset(self, poses: object, wall_heights: object, seeds: object) -> None:
@@ -618,7 +814,7 @@ class GantryBackend(Backend):
         """The X/Y and A feeds (mm/min, degrees/min) a move to a start pose can reach: the
         configured ones, or the machine's own max rates ($110, $111, $113) where lower."""
         m, found = self.config.motion, self.machine_settings
-        pan = 110 + self.config.mapping.pan_index
+        pan = 110 + self._pan_index
         xy = min([m.move_feed] + [found[k] for k in (110, 111) if found.get(k, 0) > 0])
         a = min([m.pan_feed] + [found[k] for k in (pan,) if found.get(k, 0) > 0])
         return xy, a

@@ -188,6 +188,50 @@ class Line:
     code: int | None = None
 
 
+@dataclasses.dataclass(frozen=True)
+class BuildInfo:
+    """What ``$I`` tells: ``[VER:1.1h.20190825:]`` and ``[OPT:V,15,128]`` on GRBL 1.1 (option
+    letters, planner blocks, RX buffer bytes); grblHAL adds the axis count and tool count to
+    OPT, and ``[AXS:4:XYZA]`` (the axis count and letters).
+
+    Attributes:
+      version: the VER field's version (``1.1h.20190825``), or None where there was no VER.
+      planner_blocks, rx_buffer: from OPT, or None.
+      axes: the axis letters from AXS, or None.
+    """
+
+    version: str | None = None
+    planner_blocks: int | None = None
+    rx_buffer: int | None = None
+    axes: str | None = None
+
+
+def parse_build_info(lines: list[str]) -> BuildInfo:
+    """The build information among the message lines a ``$I`` got; ValueError naming the line
+    if an OPT or AXS line cannot be read."""
+    version = blocks = rx = axes = None
+    for line in lines:
+        text = line.strip()
+        if not (text.startswith("[") and text.endswith("]")):
+            continue
+        key, _, value = text[1:-1].partition(":")
+        if key == "VER":
+            version = value.split(":")[0]
+        elif key == "OPT":
+            parts = value.split(",")
+            if len(parts) < 3 or not parts[1].isdigit() or not parts[2].isdigit():
+                raise ValueError(
+                    f"the $I line {text!r} is not [OPT:letters,planner blocks,RX bytes]"
+                )
+            blocks, rx = int(parts[1]), int(parts[2])
+        elif key == "AXS":
+            count, _, letters = value.partition(":")
+            if not count.isdigit() or len(letters) != int(count) or not letters.isalpha():
+                raise ValueError(f"the $I line {text!r} is not [AXS:count:letters]")
+            axes = letters.upper()
+    return BuildInfo(version, blocks, rx, axes)
+
+
 _BANNER = re.compile(r"^Grbl(HAL)? \S+ \[.*\]$", re.IGNORECASE)
 
 
