@@ -14,15 +14,32 @@ Sources:
   does not block for FFMPEG's default 30 s;
 - a video file: opened with the FFMPEG backend and played as a camera would show it: paced at the
   file's own frame rate (``CAP_PROP_FPS``; ``DEFAULT_FILE_FPS`` where that is missing or bogus),
-  and looping: after its last frame it starts again from its first.
+  and looping: after its last frame it starts again from its first, rewound or, where rewinding
+  brings nothing back (a raw ``.mjpeg`` of concatenated JPEGs: OpenCV says the seek worked, then
+  reads nothing), opened again. A loop is not a reconnect.
 
-Faults: a source that gives no frame for ``stall_timeout`` seconds is released and reopened, as
-often as it takes (``reconnects`` counts the times frames came back on a reopened capture); one
-that gives no frame for ``dead_after`` seconds is dead for good, and ``read`` raises ``HalFault``.
-That verdict needs evidence: an attempt to open or read the source that began after the
-``dead_after`` seconds had passed, and failed. So a process that was stopped, or a reader thread
-that was not run, for longer than ``dead_after`` does not condemn a camera that works: its next
-read decides.
+Faults. A network stream whose read times out is released and reopened at once: after an FFMPEG
+read timeout the capture gives no further frame, whatever the server sends next. A read that fails
+without timing out (a frame that does not decode) is retried on the same capture, up to
+``FAILED_READS`` in a row; a device's failed reads are retried until it has given no frame for
+``stall_timeout``. Then the source is reopened, as often as it takes. A reopened connection's first
+frame is not handed out, for a server may send each new client its last frame, however old; frames
+from its second on are, and count as a reconnect (``reconnects``, and "is back" in the log).
+
+A camera that shows no sign of life for ``dead_after`` seconds is dead for good, and ``read``
+raises ``HalFault``. A sign of life is a frame on a connection that has kept giving frames for
+``stall_timeout`` (and the very first frame): a live camera streams, so a server that gives each
+new connection a frame or a few and then nothing is dead after ``dead_after`` however often it is
+reopened, and one that comes back and streams is alive again ``stall_timeout`` later. What the
+frames show is not judged: an image that does not change is no sign of death, since a still scene
+from a rendered or noise-free camera (the emulated one at rest) repeats exactly. The verdict needs
+evidence: an attempt to open or read the source that began after the ``dead_after`` seconds had
+passed, and failed. So a process that was stopped, or a reader thread that was not run, for longer
+than ``dead_after`` does not condemn a camera that works: its next read decides.
+
+Errors say what happened: a file that is not there or cannot be read fails at once, saying so; a
+stream that gives no first frame fails once the open or read under way at ``open_timeout`` has
+ended, with how it ended (refused, timed out, no frame).
 """
 
 from __future__ import annotations
@@ -53,8 +70,14 @@ DEFAULT_FILE_FPS = 30.0
 FILE_FPS_RANGE = (0.1, 1000.0)
 #: Pause after a failed read before the next try on the same capture, seconds.
 RETRY_DELAY = 0.02
-#: Pauses between failed open attempts: doubling from the first to the last, seconds.
+#: Failed reads in a row, none of them a timeout, after which a network stream is reopened.
+FAILED_READS = 3
+#: Pauses between failed open attempts, and between connections that failed before showing
+#: life: doubling from the first to the last, seconds.
 REOPEN_BACKOFF = (0.05, 0.5)
+#: How much longer than its own timeouts the constructor waits for the open or read that is
+#: under way at ``open_timeout``, so that its error can say how that ended, seconds.
+CALL_GRACE = 1.0
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 
 
@@ -64,7 +87,7 @@ class Frame:
 
     Attributes:
       image: (H, W, 3) uint8 RGB, read-only (the same array goes to every reader).
-      index: 1, 2, 3, ...: the frames this grabber grabbed, counted across reconnects.
+      index: 1, 2, 3, ...: the frames this grabber handed out, counted across reconnects.
       time: when it was grabbed, seconds on the grabber's clock (``time.monotonic()`` unless
         given another).
     """
@@ -79,19 +102,22 @@ class FrameGrabber:
 
     Args:
       source: a device index (V4L2), a video file's path, or a URL (MJPEG over HTTP, RTSP).
-      open_timeout: seconds the first frame may take to arrive, here and after each reopen.
+      open_timeout: seconds the first frame may take to arrive (an open or read under way then
+        is waited for, up to its own timeout, so that the error says how it ended); also
+        FFMPEG's timeout for each open.
       read_timeout: seconds one read of the backend may block (FFMPEG honours it; V4L2 has its
-        own, of about 10 s).
-      stall_timeout: seconds without a frame after which the source is released and reopened.
-        Failed reads before that are retried on the same capture: one bad frame is no reason to
-        reconnect.
-      dead_after: seconds without a frame after which the camera counts as dead, >=
+        own, of about 10 s). A network stream whose read times out is reopened at once.
+      stall_timeout: seconds without a frame after which a source whose reads fail is released
+        and reopened (a network stream is reopened sooner: see the module's docstring); also
+        how long a connection must keep giving frames to show the camera is live.
+      dead_after: seconds without a sign of life after which the camera counts as dead, >=
         ``stall_timeout``, once an attempt begun after that has failed too.
-      clock: the time of day in seconds, monotonic; every interval above is measured on it.
-        Tests give their own to make time jump.
+      clock: the time of day in seconds, monotonic; every interval above is measured on it
+        (FFMPEG's own timeouts run on the wall clock). Tests give their own to make time jump.
 
     Raises:
-      HalFault: no frame within ``open_timeout`` (everything is released first).
+      HalFault: a file that is not there or cannot be read, or no frame within
+        ``open_timeout`` (everything is released first).
       ValueError: a source of the wrong type, or a timeout that is not a finite number > 0.
     """
 
@@ -141,25 +167,43 @@ class FrameGrabber:
         self._stop = threading.Event()
         self._latest: Frame | None = None
         self._last_read = 0  # the index of the last frame read() returned
-        self._last_frame_time = clock()
-        self._attempts = 0  # open attempts since the last frame
-        self._last_error = "none yet"
+        self._last_frame_time = clock()  # when the newest frame was handed out
+        self._alive_at = self._last_frame_time  # the last sign of life: the dead clock
+        self._attempts = 0  # open attempts since the last sign of life
+        self._brief = 0  # of those, connections whose frames stopped before showing life
+        self._failures = 0  # failed attempts to open or read: the constructor waits on it
+        self._last_error: str | None = None
         self._fatal: str | None = None  # why the first open can never succeed (a file)
         self._dead: str | None = None  # the HalFault message, once dead
         self._closed = False
-        #: When the reader entered the OpenCV call it is in, or None between calls.
-        self._in_call_since: float | None = None
+        #: The OpenCV call the reader is in ("open" or "read") and when it entered it, or None
+        #: between calls.
+        self._in_call: tuple[str, float] | None = None
+        #: Times frames came back on a reopened connection (not counting a file's loops).
         self.reconnects = 0
 
         self._thread = threading.Thread(target=self._run, name=f"framegrab {source!r}", daemon=True)
         self._thread.start()
         with self._cond:
-            self._cond.wait_for(
-                lambda: self._latest is not None or self._fatal is not None, self._open_timeout
-            )
-            first, why = self._latest, self._fatal or self._last_error
+
+            def ready() -> bool:
+                return self._latest is not None or self._fatal is not None
+
+            self._cond.wait_for(ready, self._open_timeout)
+            if not ready() and self._in_call is not None:
+                # The open (or first read) under way began within open_timeout and has its own
+                # timeout: how it ends is what the error should say, not "nothing yet".
+                failures = self._failures
+                self._cond.wait_for(
+                    lambda: ready() or self._failures != failures,
+                    self._open_timeout + self._read_timeout + CALL_GRACE,
+                )
+            first, fatal = self._latest, self._fatal
+            why = (self._last_error or "none") + self._blocked()
         if first is None:
             self.close()
+            if fatal is not None:
+                raise HalFault(f"camera source {source!r}: {fatal}")
             raise HalFault(
                 f"camera source {source!r} gave no frame within open_timeout="
                 f"{self._open_timeout:g} s ({self._attempts} open attempt(s)); last error: {why}"
@@ -181,7 +225,7 @@ class FrameGrabber:
 
         Raises:
           HalTimeout: no such frame within ``timeout``.
-          HalFault: the camera is dead (no frame for ``dead_after`` seconds).
+          HalFault: the camera is dead (no sign of life for ``dead_after`` seconds).
           BackendClosed: the grabber was closed.
         """
         _check_seconds("timeout", timeout, allow_zero=True)
@@ -233,63 +277,75 @@ class FrameGrabber:
         self.close()
 
     def _blocked(self) -> str:
-        """For a timeout's message: how long the reader has been inside one OpenCV call, if
-        that is longer than the read timeout. The caller holds the lock."""
-        since = self._in_call_since
-        if since is None or self._clock() - since <= self._read_timeout:
+        """For an error message: how long the reader has been inside one OpenCV call, if that
+        is longer than the call's own timeout. The caller holds the lock."""
+        call = self._in_call
+        if call is None:
             return ""
-        return f"; the reader has been inside one OpenCV call for {self._clock() - since:.1f} s"
+        name, since = call
+        held = self._clock() - since
+        if held <= (self._open_timeout if name == "open" else self._read_timeout):
+            return ""
+        return f"; the reader has been inside one OpenCV call ({name}) for {held:.1f} s"
 
     def _judge(self, attempt_began: float) -> None:
         """After a failed attempt to open or read the source: declare the camera dead where
-        the attempt began ``dead_after`` or more after the last frame. The caller holds the
-        lock."""
+        the attempt began ``dead_after`` or more after the last sign of life. The caller holds
+        the lock."""
         if self._dead is not None or self._latest is None:
             return  # before the first frame, the constructor's open_timeout decides
-        silent = attempt_began - self._last_frame_time
+        silent = attempt_began - self._alive_at
         if silent >= self._dead_after:
+            brief = (
+                f", {self._brief} of which gave frames for less than that" if self._brief else ""
+            )
             self._dead = (
                 f"camera source {self.source!r} stayed dead for {silent:.1f} s "
-                f"(dead_after={self._dead_after:g} s): {self._attempts} reopen attempt(s), "
-                f"{self.reconnects} reconnect(s) before; last error: {self._last_error}"
+                f"(dead_after={self._dead_after:g} s without a connection that kept giving "
+                f"frames for stall_timeout={self._stall_timeout:g} s): {self._attempts} reopen "
+                f"attempt(s){brief}, {self.reconnects} reconnect(s) before; "
+                f"last error: {self._last_error}"
             )
             logger.error("%s", self._dead)
             self._stop.set()
-            self._cond.notify_all()
 
     # The reader thread: the only one that touches the capture.
     def _run(self) -> None:
         capture: cv2.VideoCapture | None = None
         period = 0.0  # a file's seconds per frame; 0 for a camera
         due = 0.0  # when a file's next frame is shown
-        good = 0  # frames from this capture since it was opened or rewound
-        lost = False  # a capture was released for a stall: frames from the next are a reconnect
+        good = 0  # frames from this capture since it was opened (a file: or rewound)
+        first_at = 0.0  # when this capture gave its first frame
+        proven = False  # this capture gave a sign of life
+        reopened = False  # a camera's capture opened after frames were handed out
+        failed = 0  # failed reads in a row on this capture
+        rewound = False  # a file rewound that has given no frame since
         backoff = REOPEN_BACKOFF[0]
         try:
             while not self._stop.is_set():
                 if capture is None:
-                    began = self._call_began()
-                    capture = self._open()
-                    self._in_call_since = None
+                    began = self._enter_call("open")
+                    capture, why = self._open()
+                    self._in_call = None
                     if capture is None:
-                        self._failed_attempt(began)
-                        if self._fatal is not None or self._stop.wait(backoff):
+                        if not self._attempt_failed(began, why) or self._stop.wait(backoff):
                             return
                         backoff = min(2 * backoff, REOPEN_BACKOFF[1])
                         continue
-                    good = 0
+                    good, proven, failed, rewound = 0, False, 0, False
+                    reopened = self._kind != "file" and self._latest is not None
                     if self._kind == "file":
                         period = 1.0 / _file_fps(capture.get(cv2.CAP_PROP_FPS))
-                began = self._call_began()
+                began = self._enter_call("read")
+                started = time.monotonic()  # FFMPEG's read timeout runs on the wall clock
                 try:
                     ok, image = capture.read()
                 except cv2.error as error:
-                    ok, image = False, None
-                    self._last_error = f"cv2.VideoCapture.read raised {error}"
+                    ok, image, raised = False, None, f"cv2.VideoCapture.read raised {error}"
                 else:
-                    if not ok:
-                        self._last_error = "read() gave no frame (read timeout, or stream broke)"
-                self._in_call_since = None
+                    raised = None
+                took = time.monotonic() - started
+                self._in_call = None
                 if self._stop.is_set():
                     return
                 if ok and image is not None and image.size:
@@ -297,45 +353,86 @@ class FrameGrabber:
                         due = max(due + period, self._clock())
                         if self._stop.wait(due - self._clock()):
                             return
-                    self._publish(image, reconnected=lost)
-                    good, lost, backoff = good + 1, False, REOPEN_BACKOFF[0]
+                    now = self._clock()
+                    good, failed, rewound = good + 1, 0, False
+                    if good == 1:
+                        first_at = now
+                        if reopened:
+                            continue  # perhaps the server's last frame, however old
+                    live = (
+                        self._kind == "file"
+                        or self._latest is None
+                        or now - first_at >= self._stall_timeout
+                    )
+                    self._publish(image, now=now, back=reopened and good == 2, live=live)
+                    if live:
+                        proven, backoff = True, REOPEN_BACKOFF[0]
                     continue
-                if self._kind == "file" and good:
-                    # The end of the file: start again from its first frame.
-                    good = 0
-                    if not capture.set(cv2.CAP_PROP_POS_FRAMES, 0):
+                if self._kind == "file" and (good or rewound):
+                    # The end of the file: start again from its first frame, rewound where
+                    # that brings a frame back, opened again where not.
+                    if good and capture.set(cv2.CAP_PROP_POS_FRAMES, 0):
+                        good, rewound = 0, True
+                    else:
                         capture.release()
                         capture = None
                     continue
-                self._failed_attempt(began)
+                failed += 1
+                if raised is not None:
+                    why = raised
+                elif self._kind == "file":
+                    why = "the FFMPEG backend opened it but read no frame from it"
+                else:
+                    why = self._read_error(took)
+                if not self._attempt_failed(began, why):
+                    return
                 silent = self._clock() - self._last_frame_time
+                shown = good - 1 if reopened else good  # frames handed out from this capture
                 if good == 0:
                     # Opened but gave nothing: try again, later each time.
-                    logger.debug("camera source %r: %s", self.source, self._last_error)
-                    capture.release()
-                    capture, lost = None, self._latest is not None
-                    if self._stop.wait(backoff):
-                        return
-                    backoff = min(2 * backoff, REOPEN_BACKOFF[1])
-                elif silent >= self._stall_timeout:
-                    logger.warning(
-                        "camera source %r stalled (no frame for %.2f s; %s); reopening",
+                    logger.debug("camera source %r: %s", self.source, why)
+                elif silent >= self._stall_timeout or (
+                    self._kind == "url" and (took >= self._read_timeout or failed >= FAILED_READS)
+                ):
+                    # After an FFMPEG read timeout, or the end of the stream, only a new
+                    # connection gives frames.
+                    logger.log(
+                        logging.WARNING if shown else logging.DEBUG,
+                        "camera source %r stalled after %d frame(s) on this connection: %s; "
+                        "reopening",
                         self.source,
-                        silent,
-                        self._last_error,
+                        good,
+                        why,
                     )
-                    capture.release()
-                    capture, lost = None, True
                 else:
                     self._stop.wait(RETRY_DELAY)
+                    continue
+                capture.release()
+                capture = None
+                if proven:
+                    continue  # a live stream broke: reopen at once
+                if reopened and good:
+                    with self._cond:
+                        self._brief += 1
+                if self._stop.wait(backoff):
+                    return
+                backoff = min(2 * backoff, REOPEN_BACKOFF[1])
         finally:
             if capture is not None:
                 capture.release()
 
-    def _open(self) -> cv2.VideoCapture | None:
-        """A capture of the source, or None (with ``_last_error`` saying why)."""
+    def _enter_call(self, name: str) -> float:
+        """Note that the reader enters an OpenCV call (``"open"`` or ``"read"``) now; its
+        start time on the clock."""
+        began = self._clock()
+        self._in_call = (name, began)
+        return began
+
+    def _open(self) -> tuple[cv2.VideoCapture | None, str]:
+        """A capture of the source, or None and why not."""
         with self._cond:
             self._attempts += 1
+        started = time.monotonic()
         try:
             if self._kind == "device":
                 api = cv2.CAP_V4L2 if sys.platform.startswith("linux") else cv2.CAP_ANY
@@ -351,29 +448,63 @@ class FrameGrabber:
                 ]
                 capture = cv2.VideoCapture(self.source, cv2.CAP_FFMPEG, params)
         except cv2.error as error:
-            return self._failed(f"cv2.VideoCapture raised {error}", fatal=False)
+            return None, f"cv2.VideoCapture raised {error}"
         if capture.isOpened():
-            return capture
+            return capture, ""
         capture.release()
+        took = time.monotonic() - started
         if self._kind == "device":
             device = f"/dev/video{self.source}" if sys.platform.startswith("linux") else "it"
             why = f"cv2.VideoCapture could not open {device} with the V4L2 backend"
-        elif self._kind == "file" and not os.path.exists(self.source):
-            why = f"no such file {self.source!r}"
+        elif self._kind == "file":
+            path = os.path.abspath(self.source)
+            if not os.path.exists(path):
+                why = "no such file" + ("" if path == self.source else f" ({path!r})")
+            elif os.path.isdir(path):
+                why = "a directory, not a video file"
+            else:
+                why = (
+                    "the FFMPEG backend could not open it as a video (not a video, or a "
+                    "format or codec it lacks)"
+                )
+        elif took >= self._open_timeout:
+            why = (
+                f"opening it timed out after {took:.1f} s (open_timeout={self._open_timeout:g} "
+                "s): no stream came"
+            )
         else:
-            why = "cv2.VideoCapture could not open it with the FFMPEG backend"
-        # A file that does not open at the start will not open on a retry.
-        return self._failed(why, fatal=self._kind == "file" and self._latest is None)
+            why = (
+                f"cv2.VideoCapture could not open it with the FFMPEG backend (it failed "
+                f"after {took:.2f} s)"
+            )
+        return None, why
 
-    def _failed(self, error: str, *, fatal: bool) -> None:
+    def _read_error(self, took: float) -> str:
+        """Why a camera's read that took ``took`` seconds of wall clock gave no frame."""
+        if self._kind == "url" and took >= self._read_timeout:
+            return f"read() timed out after {took:.1f} s (read_timeout={self._read_timeout:g} s)"
+        return (
+            f"read() gave no frame after {took:.2f} s (the stream ended or broke, or a frame "
+            "did not decode)"
+        )
+
+    def _attempt_failed(self, began: float, why: str) -> bool:
+        """Note a failed attempt to open or read the source, begun at ``began``. False where
+        the reader should stop: a file that fails before its first frame will not give one,
+        and the camera may now be judged dead."""
         with self._cond:
-            self._last_error = error
-            if fatal:
-                self._fatal = error
-                self._cond.notify_all()
-        return None
+            self._last_error = why
+            self._failures += 1
+            if self._kind == "file" and self._latest is None:
+                self._fatal = why
+            else:
+                self._judge(began)
+            self._cond.notify_all()
+            return self._fatal is None and self._dead is None
 
-    def _publish(self, image: np.ndarray, *, reconnected: bool) -> None:
+    def _publish(self, image: np.ndarray, *, now: float, back: bool, live: bool) -> None:
+        """Hand out a frame grabbed at ``now``: ``back``, the first from a reopened
+        connection; ``live``, a sign of life, which restarts the dead clock."""
         if image.ndim == 2:
             rgb = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
         elif image.shape[2] == 4:
@@ -381,11 +512,10 @@ class FrameGrabber:
         else:
             rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
         rgb.flags.writeable = False
-        now = self._clock()
         with self._cond:
             if self._dead is not None:
                 return
-            if reconnected:
+            if back:
                 self.reconnects += 1
                 logger.info(
                     "camera source %r is back after %.2f s (%d reopen attempt(s))",
@@ -396,18 +526,10 @@ class FrameGrabber:
             index = 1 if self._latest is None else self._latest.index + 1
             self._latest = Frame(image=rgb, index=index, time=now)
             self._last_frame_time = now
-            self._attempts = 0
+            if live:
+                self._alive_at = now
+                self._attempts = self._brief = 0
             self._cond.notify_all()
-
-    def _call_began(self) -> float:
-        """Note that the reader enters an OpenCV call now; its start time."""
-        began = self._clock()
-        self._in_call_since = began
-        return began
-
-    def _failed_attempt(self, began: float) -> None:
-        with self._cond:
-            self._judge(began)
 
 
 def _check_seconds(name: str, value: object, *, allow_zero: bool) -> None:
