@@ -309,8 +309,9 @@ def transfer(
         raise
     trajectories = {label: made.trace.trajectory()}
     summary.update(steps_done=made.trace.steps, score=made.score)
-    # Hardware backends count control timesteps that ran late and watchdog stops.
-    for key in ("overruns", "watchdog_trips"):
+    # Hardware backends count control timesteps that ran late, watchdog stops, status polls
+    # near a timestep's end that found the head stopped, and how far it lagged the command.
+    for key in ("overruns", "watchdog_trips", "lead_polls", "dry_polls", "pose_lag"):
         if hasattr(backend, key):
             summary[key] = getattr(backend, key)
     sim_score = distance = sim_path = None

@@ -282,6 +282,11 @@ def _transfer(args: argparse.Namespace) -> int:
         stats = made.details
         print(f"control timesteps that ran late: {stats['overruns']}; "
               f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
+        lag = stats.get("pose_lag")
+        if lag:
+            print(f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
+                  f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
+                  f"{stats['dry_polls']} of {stats['lead_polls']} polls")  # fmt: skip
         if stats["overruns"] or stats["watchdog_trips"]:
             print(
                 "warning: the gantry did not keep the control rate (late timesteps or watchdog "

@@ -140,6 +140,14 @@ class GantryBackend(Backend):
         #: Times the watchdog stopped the head, and control timesteps that ran late.
         self.watchdog_trips = 0
         self.overruns = 0
+        #: Status polls taken _POLL_LEAD s before a moving timestep ended, and those of them that
+        #: found the head stopped (the planner had run dry: the machine stopped between steps).
+        self.lead_polls = 0
+        self.dry_polls = 0
+        self._lead_poll: float | None = None
+        # The distance (arena units) between the measured and the commanded position at each
+        # read: count, sum, max.
+        self._lag = [0, 0.0, 0.0]
         self._cond = threading.Condition()
         self._write_lock = threading.Lock()
         self._pending: collections.deque[tuple[bytes, float]] = collections.deque()
@@ -852,8 +860,9 @@ class GantryBackend(Backend):
         self._motors = np.zeros(2)
         self._tripped = False
         self._was_reset = True
-        self._tick = time.monotonic()
-        self._step_end = self._tick
+        self._tick = time.monotonic() - self.config.motion.queue_ahead
+        self._step_end = time.monotonic()
+        self._lead_poll = None
 
     def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
         eyes = (float(mount[0]), float(accept[0]))
@@ -896,7 +905,9 @@ class GantryBackend(Backend):
             self._heading = float(self.config.mapping.to_arena(now)[2])
             self._target = np.round(now, 3)
             self._tripped = False
-            self._tick = time.monotonic()
+            self._tick = time.monotonic() - m.queue_ahead
+            self._lead_poll = None
+        self._count_dry()
         pose, self._heading, targets = plan_step(
             self._commanded, self._heading, self._motors, config=self.config, world=self.world
         )
@@ -910,22 +921,49 @@ class GantryBackend(Backend):
         self._pace()
 
     def _pace(self) -> None:
-        """Wait for the end of the control timestep (wall clock), polling the status once."""
+        """Wait for the end of the control timestep (wall clock), polling the status once.
+
+        Timesteps end ``control_dt`` apart, ``motion.queue_ahead`` seconds before the motion
+        sent in them has run out (counted from the reset): the next timestep's jogs are queued
+        while the machine still runs the last ones, so that its planner does not plan a stop
+        between timesteps."""
         deadline = self._tick + self.control_dt
         if time.monotonic() > deadline:
             self.overruns += 1
             deadline = time.monotonic()
         polled = False
+        moving = bool(np.any(self._motors != 0))
         while (left := deadline - time.monotonic()) > 0:
             self._raise_fault()
             self._check_answers()
             if not polled and left <= _POLL_LEAD:
+                if moving:
+                    self._lead_poll = time.monotonic()
                 self._write(protocol.STATUS_QUERY)
                 polled = True
             time.sleep(min(left, _POLL))
         self._tick = deadline
         self._step_end = time.monotonic()
         self._raise_fault()
+
+    def _count_dry(self) -> None:
+        """Count the last timestep's lead poll: whether the head had stopped before its end."""
+        asked, self._lead_poll = self._lead_poll, None
+        status = self._status
+        if asked is None or status is None or self._status_time < asked:
+            return
+        self.lead_polls += 1
+        if status.state == "Idle" or status.feed == 0:
+            self.dry_polls += 1
+
+    @property
+    def pose_lag(self) -> dict[str, float] | None:
+        """How far (arena units) the measured position was from the commanded one at each
+        read since connect: mean and max, and the reads counted; None before the first."""
+        count, total, most = self._lag
+        if not count:
+            return None
+        return {"mean": total / count, "max": most, "reads": count}
 
     def _read(self) -> Sensors:
         self._raise_fault()
@@ -935,6 +973,9 @@ class GantryBackend(Backend):
         frame = self._next_frame()
         self._check_frame(frame)
         pose = self._pose_now()
+        if self._was_reset:
+            lag = float(np.hypot(*(pose[0, :2] - self._commanded[:2])))
+            self._lag = [self._lag[0] + 1, self._lag[1] + lag, max(self._lag[2], lag)]
         pixels = self._eye_pixels(pose[0])
         photo = photo_from_frame(frame.image, pixels, self.calibration.threshold)
         return Sensors(tactile=touch(pose, self.world), photo=photo[None])

@@ -123,6 +123,11 @@ class Motion:
     watchdog: float = 0.15
     """Seconds without a step() after which the jog is cancelled; with the cancel's deceleration
     motion stops within 0.2 s."""
+    queue_ahead: float = 0.05
+    """Seconds of the last timestep's motion still queued in the machine when step() returns:
+    the next timestep's jogs arrive before it runs out, so that the planner does not plan a
+    stop between timesteps. It must cover the read between steps (a camera frame) and the
+    machine's deceleration; the measured pose lags the commanded one by about this much."""
     move_feed: float = 3000.0
     """Feed of the moves reset() makes to a start pose, mm/min."""
     pan_feed: float = 20000.0
@@ -247,6 +252,11 @@ def _check(c: GantryConfig) -> None:
             f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so "
             f"that motion stops within {WATCHDOG_LIMIT:g} s of the last command, got "
             f"{mo.watchdog}"
+        )
+    if not 0 <= mo.queue_ahead < mo.control_dt:
+        problems.append(
+            f"motion.queue_ahead must be in [0, control_dt = {mo.control_dt:g}) seconds, got "
+            f"{mo.queue_ahead}"
         )
     for key in ("move_feed", "pan_feed"):
         if getattr(mo, key) <= 0:
