@@ -7,7 +7,8 @@ import contextlib
 import time
 
 from hal.emulator.camera import EmulatedCamera
-from hal.emulator.machine import Faults, GrblEmulator, MachineSettings
+from hal.emulator.machine import Faults, MachineSettings
+from hal.emulator.pty import GrblEmulator
 from hal.gantry.backend import GantryBackend
 from hal.gantry.config import GantryConfig
 from hal.gantry.framegrab import FrameGrabber

@@ -1,12 +1,15 @@
-"""The emulated GRBL gantry, spoken to over its pseudo-terminal with pyserial."""
+"""The emulated GRBL gantry, spoken to over its pseudo-terminal with pyserial: the transport
+(hal/emulator/pty.py) carries the machine's behaviour (pinned on its own clock in
+tests/test_grbl_machine.py) to a real serial client."""
 
 import time
 
 import pytest
 import serial
 
-from hal.emulator import machine as emulator_module
-from hal.emulator.machine import GrblEmulator
+from hal.emulator import machine as machine_module
+from hal.emulator.machine import MachineSettings
+from hal.emulator.pty import GrblEmulator
 from hal.gantry.protocol import (
     CYCLE_START,
     FEED_HOLD,
@@ -24,10 +27,17 @@ def device():
         link = serial.Serial(emulator.port, 115200, timeout=2)
         # Opening a port does not reset the device: a client resets it to know its state.
         link.write(SOFT_RESET)
-        banner = link.readline().decode().strip()
-        assert classify(banner).kind == "banner"
+        assert classify(read_line(link)).kind == "banner"
         yield emulator, link
         link.close()
+
+
+def read_line(link):
+    """The next line that is not empty (GRBL's banner starts with an empty one), or ""."""
+    while True:
+        raw = link.readline()
+        if not raw or raw.strip():
+            return raw.decode().strip()
 
 
 def ask(link, line):
@@ -35,7 +45,7 @@ def ask(link, line):
     link.write(line.encode() + b"\n")
     lines = []
     while True:
-        text = link.readline().decode().strip()
+        text = read_line(link)
         assert text, f"no answer to {line!r}"
         lines.append(text)
         if classify(text).kind in ("ok", "error"):
@@ -72,14 +82,28 @@ def test_a_jog_beyond_travel_is_error_15_and_changes_nothing(device):
     assert status(link).state == "Idle" and status(link).mpos[0] == 0
 
 
-def test_a_move_beyond_travel_is_alarm_2_and_locks_until_unlocked(device):
-    _, link = device
-    answer = ask(link, "G0 X900")
-    assert "ALARM:2" in answer
-    assert status(link).state == "Alarm"
-    assert ask(link, "$J=G91 X1 F100") == ["error:9"]
-    assert ask(link, "$X")[-1] == "ok"
-    assert ask(link, "$J=G91 X1 F600") == ["ok"]
+def test_a_move_beyond_travel_is_a_critical_alarm_2_until_a_soft_reset():
+    """GRBL 1.1h answers nothing after a soft-limit alarm, not even ?, until 0x18; then it
+    stays locked: a jog is error:8 (the state is checked first) until $X."""
+    with GrblEmulator(MachineSettings(alarm_delay=0.05)) as emulator:
+        link = serial.Serial(emulator.port, 115200, timeout=1)
+        try:
+            link.write(b"G0 X900\n")
+            assert [read_line(link), read_line(link)] == ["ALARM:2", "[MSG:Reset to continue]"]
+            link.write(STATUS_QUERY + b"$X\n")
+            assert read_line(link) == ""  # a second of silence
+            link.write(SOFT_RESET)
+            # The line that raised it returns from its parse (ok), then GRBL restarts.
+            assert [read_line(link) for _ in range(3)] == [
+                "ok", "GrblHAL 1.1f ['$' or '$HELP' for help]", "[MSG:'$H'|'$X' to unlock]"
+            ]  # fmt: skip
+            assert status(link).state == "Alarm"
+            assert ask(link, "$J=G91 X1 F100") == ["error:8"]
+            assert ask(link, "G1 X1 F100") == ["error:9"]
+            assert ask(link, "$X") == ["[MSG:Caution: Unlocked]", "ok"]
+            assert ask(link, "$J=G91 X1 F600") == ["ok"]
+        finally:
+            link.close()
 
 
 def test_soft_reset_while_moving_loses_position_with_alarm_3(device):
@@ -87,8 +111,9 @@ def test_soft_reset_while_moving_loses_position_with_alarm_3(device):
     ask(link, "$J=G91 X100 F3000")
     time.sleep(0.1)
     link.write(SOFT_RESET)
-    lines = [link.readline().decode().strip() for _ in range(2)]
+    lines = [read_line(link) for _ in range(3)]
     assert lines[0] == "ALARM:3" and classify(lines[1]).kind == "banner"
+    assert lines[2] == "[MSG:'$H'|'$X' to unlock]"
     assert status(link).state == "Alarm"
 
 
@@ -103,7 +128,8 @@ def test_jog_cancel_stops_the_motion(device):
 
 def test_errors_for_bad_lines(device):
     _, link = device
-    assert ask(link, "$J=G91 Q1 F100") == ["error:16"]
+    assert ask(link, "$J=G91 Q1 F100") == ["error:20"]  # a letter 1.1h does not know
+    assert ask(link, "$J=G91 G1 X1 F100") == ["error:16"]  # a motion command in a jog
     assert ask(link, "$J=G91 X1") == ["error:22"]
     assert ask(link, "$NOPE") == ["error:3"]
     assert ask(link, "M3000") == ["error:20"]
@@ -111,7 +137,7 @@ def test_errors_for_bad_lines(device):
 
 def test_the_received_line_and_real_time_byte_logs_keep_only_the_newest(monkeypatch):
     """A long-running emulator's logs are bounded by LOG_LENGTH (made small here)."""
-    monkeypatch.setattr(emulator_module, "LOG_LENGTH", 3)
+    monkeypatch.setattr(machine_module, "LOG_LENGTH", 3)
     with GrblEmulator() as emulator:
         link = serial.Serial(emulator.port, 115200, timeout=2)
         try:
@@ -128,3 +154,18 @@ def test_the_received_line_and_real_time_byte_logs_keep_only_the_newest(monkeypa
         assert [b for _, b in realtime] == [FEED_HOLD, CYCLE_START, STATUS_QUERY]
         times = [t for t, _ in realtime]
         assert times == sorted(times)
+
+
+def test_a_three_axis_machine_is_classic_grbl_1_1h_over_the_pty():
+    with GrblEmulator(MachineSettings(axes="XYZ")) as emulator:
+        link = serial.Serial(emulator.port, 115200, timeout=2)
+        try:
+            link.write(SOFT_RESET)
+            assert read_line(link) == "Grbl 1.1h ['$' for help]"
+            assert ask(link, "$I") == ["[VER:1.1h.20190825:]", "[OPT:V,15,128]", "ok"]
+            assert ask(link, "$J=G91 A10 F100") == ["error:20"]
+            assert ask(link, "$J=G91 X1 Z-90 F6000") == ["ok"]  # Z is the pan, both ways
+            report = wait_idle(link)
+            assert report.mpos == pytest.approx((1.0, 0.0, -90.0))
+        finally:
+            link.close()

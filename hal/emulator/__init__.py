@@ -1,2 +1,3 @@
-"""The emulated gantry: a GRBL device on a pseudo-terminal (machine.py), an MJPEG server
-(mjpeg.py) and the camera rendering the arena from the emulated head (camera.py)."""
+"""The emulated gantry: a GRBL device as a pure state machine (machine.py) on a pseudo-terminal
+(pty.py), an MJPEG server (mjpeg.py) and the camera rendering the arena from the emulated head
+(camera.py)."""

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from hal.emulator.machine import GrblEmulator
 from hal.emulator.mjpeg import MjpegServer
+from hal.emulator.pty import GrblEmulator
 from hal.gantry.calibration import Calibration, HeadCamera
 from hal.gantry.config import GantryConfig
 from model.config import WorldConfig
@@ -50,6 +50,12 @@ class EmulatedCamera:
     ) -> None:
         self.emulator = emulator
         self.config = config or GantryConfig()
+        axes, pan = emulator.settings.axes, self.config.mapping.pan_axis
+        if pan not in axes:
+            raise ValueError(
+                f"the emulated machine's axes are {axes} but the gantry config puts the pan on "
+                f"{pan} (mapping.pan_axis): a 3-axis machine turns the pan with Z"
+            )
         self.calibration = calibration or Calibration.emulated()
         self.world = world or WorldConfig()
         self.freeze_after, self.die_after = freeze_after, die_after
@@ -69,8 +75,9 @@ class EmulatedCamera:
 
     def head_pose(self) -> np.ndarray:
         """(3,) the emulated head's pose in arena units: x, y, heading."""
-        x, y, _, a = self.emulator.position
-        return self.config.mapping.to_arena(np.array([x, y, a]))
+        position = self.emulator.position
+        pan = position[self.config.mapping.pan_index]
+        return self.config.mapping.to_arena(np.array([position[0], position[1], pan]))
 
     def _frame(self) -> np.ndarray:
         """The server's next frame, rendered by the render thread (which owns the GL context:
