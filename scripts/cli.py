@@ -302,7 +302,8 @@ def _transfer(args: argparse.Namespace) -> int:
 
 
 _FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "alarm_after",
-               "vanish_after", "camera_freeze_after", "camera_die_after")  # fmt: skip
+               "vanish_after", "deaf_on_repeated_cancel", "camera_freeze_after",
+               "camera_die_after")  # fmt: skip
 
 
 def _faults(items: list[str]) -> dict[str, float]:
@@ -327,12 +328,14 @@ def _interrupt(*_: object) -> None:
 
 
 def _emulate_gantry(args: argparse.Namespace) -> int:
+    import dataclasses
     import json
     import signal
     import time
 
     from hal.emulator.camera import EmulatedCamera
-    from hal.emulator.machine import Faults, GrblEmulator, MachineSettings
+    from hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
+    from hal.emulator.pty import GrblEmulator
     from hal.gantry.calibration import Calibration
     from hal.gantry.config import GantryConfig
     from model.atomic import write_text
@@ -343,10 +346,14 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     for key in ints & set(faults):
         if faults[key] != int(faults[key]):
             raise ValueError(f"--fault {key} needs a whole number, got {faults[key]:g}")
+    if faults.get("deaf_on_repeated_cancel", 0.0) not in (0.0, 1.0):
+        raise ValueError("--fault deaf_on_repeated_cancel is 0 or 1, got "
+                         f"{faults['deaf_on_repeated_cancel']:g}")  # fmt: skip
     for key in ("camera_freeze_after", "camera_die_after"):
         if faults.get(key, 0.0) < 0:
             raise ValueError(f"--fault {key} must be >= 0 seconds, got {faults[key]:g}")
-    serial_faults = Faults(**{k: int(v) if k in ints else v for k, v in faults.items()
+    kinds = {**dict.fromkeys(ints, int), "deaf_on_repeated_cancel": bool}
+    serial_faults = Faults(**{k: kinds.get(k, float)(v) for k, v in faults.items()
                               if not k.startswith("camera_")})  # fmt: skip
     serial_faults.check()
     t = config.travel
@@ -356,11 +363,22 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
             f"travel x {list(t.x)}, y {list(t.y)}: give it a config whose X and Y travel start at "
             "0 or above"
         )
+    pan = config.mapping.pan_axis
+    if pan != PAN_AXIS[args.axes]:
+        raise ValueError(
+            f"--axes {args.axes} turns the camera's pan with {PAN_AXIS[args.axes]}, but "
+            f"{args.config or 'the default gantry config'} puts it on {pan}: give it a config with "
+            f'pan_axis = "{PAN_AXIS[args.axes]}" under [mapping]'
+            + (" (configs/gantry_xyz.toml)" if args.axes == "XYZ" else "")
+        )
     origin = config.mapping.origin
-    settings = MachineSettings(
-        max_travel=(t.x[1], t.y[1], 100.0, 1e9), start=(origin[0], origin[1], 0.0, 0.0),
+    defaults = MachineSettings(axes=args.axes)
+    settings = dataclasses.replace(
+        defaults,
+        max_travel=(t.x[1], t.y[1], *defaults.max_travel[2:]),
+        start=(origin[0], origin[1], *defaults.start[2:]),
         rx_buffer=config.serial.rx_buffer,
-    )  # fmt: skip
+    )
     calibration = Calibration.emulated(tile=args.tile)
     out = Path(args.out)
     calibration_path = calibration.save(out / "camera.toml")
@@ -383,7 +401,8 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
         write_text(out / "emulator.json", json.dumps(
             {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)},
             indent=2) + "\n")  # fmt: skip
-        print(f"GRBL 1.1 emulator on {emu.port} (any baud; soft limits, alarms, jogs)")
+        firmware = "GRBL 1.1h" if args.axes == "XYZ" else "grblHAL-like 4-axis GRBL"
+        print(f"{firmware} emulator on {emu.port} (axes {args.axes}, any baud)")
         print(f"camera:      {camera.url} ({calibration.width} x {calibration.height}, "
               f"{args.fps:g} fps)")  # fmt: skip
         print(f"calibration: {calibration_path}")
@@ -512,6 +531,11 @@ def build_parser() -> argparse.ArgumentParser:
     emulate.add_argument(
         "--start-alarmed", action="store_true", help="power up locked, as with homing enabled"
     )
+    emulate.add_argument(
+        "--axes", choices=("XYZ", "XYZA"), default="XYZA",
+        help="XYZA (default): a grblHAL with the pan on A; XYZ: a classic 3-axis GRBL 1.1h "
+        "with the pan on Z (needs a config with pan_axis = \"Z\": configs/gantry_xyz.toml)",
+    )  # fmt: skip
     emulate.add_argument(
         "--fault", action="append", default=[], metavar="KEY=VALUE",
         help=f"inject a fault; KEY one of {', '.join(_FAULT_KEYS)}",

@@ -169,3 +169,14 @@ def test_a_three_axis_machine_is_classic_grbl_1_1h_over_the_pty():
             assert report.mpos == pytest.approx((1.0, 0.0, -90.0))
         finally:
             link.close()
+
+
+def test_the_emulate_gantry_command_refuses_a_three_axis_machine_without_a_pan_on_z(
+    tmp_path, capsys
+):
+    from scripts.cli import main
+
+    assert main(["emulate-gantry", "--axes", "XYZ", "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert 'pan_axis = "Z"' in error and "configs/gantry_xyz.toml" in error
+    assert not (tmp_path / "out").exists()
