@@ -311,7 +311,8 @@ def transfer(
     summary.update(steps_done=made.trace.steps, score=made.score)
     # Hardware backends count control timesteps that ran late, watchdog stops, status polls
     # near a timestep's end that found the head stopped, and how far it lagged the command.
-    for key in ("overruns", "watchdog_trips", "lead_polls", "dry_polls", "pose_lag"):
+    for key in ("overruns", "watchdog_trips", "refused_jogs", "lead_polls", "dry_polls",
+                "pose_lag"):  # fmt: skip
         if hasattr(backend, key):
             summary[key] = getattr(backend, key)
     sim_score = distance = sim_path = None

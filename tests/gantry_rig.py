@@ -26,12 +26,13 @@ def emulated_gantry(
     start_alarmed: bool = False,
     freeze_after: float | None = None,
     die_after: float | None = None,
+    config: GantryConfig = CONFIG,
 ):
     """(emulator, camera), closed afterwards."""
     settings = settings or MachineSettings(start=CENTRE)
     with (
         GrblEmulator(settings, start_alarmed=start_alarmed, faults=faults) as emulator,
-        EmulatedCamera(emulator, CONFIG, freeze_after=freeze_after, die_after=die_after) as camera,
+        EmulatedCamera(emulator, config, freeze_after=freeze_after, die_after=die_after) as camera,
     ):
         yield emulator, camera
 
@@ -65,3 +66,15 @@ def wait_for(condition, timeout: float) -> bool:
 def wait_stopped(emulator, timeout: float = 1.0) -> bool:
     """Whether the emulated machine stops moving within ``timeout`` seconds."""
     return wait_for(lambda: not emulator.moving, timeout)
+
+
+def wait_at_rest(emulator, timeout: float = 5.0, still: float = 0.3) -> bool:
+    """Whether the emulated machine comes to rest and stays so for ``still`` seconds within
+    ``timeout``: a jog line that was waiting for room in the planner runs after a jog cancel
+    (gnea/grbl#95) and is stopped by a cancel of its own."""
+
+    def resting() -> bool:
+        last = emulator.last_moving
+        return not emulator.moving and (last is None or time.monotonic() - last >= still)
+
+    return wait_for(resting, timeout)

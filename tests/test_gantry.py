@@ -13,7 +13,7 @@ import serial
 
 from hal.api import HalError, HalFault, HalTimeout
 from hal.conformance import BackendConformance
-from hal.emulator.machine import MachineSettings
+from hal.emulator.machine import Faults, MachineSettings
 from hal.gantry.backend import GantryBackend
 from hal.gantry.calibration import Calibration
 from hal.gantry.config import SerialSettings
@@ -22,11 +22,20 @@ from hal.gantry.protocol import (
     ALARMS,
     ERRORS,
     JOG_CANCEL,
+    SOFT_RESET,
     STATUS_QUERY,
     alarm_meaning,
     error_meaning,
 )
-from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_for, wait_stopped
+from tests.gantry_rig import (
+    CENTRE,
+    CONFIG,
+    connect,
+    emulated_gantry,
+    wait_at_rest,
+    wait_for,
+    wait_stopped,
+)
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +171,7 @@ def test_the_watchdog_stops_a_lagging_machine_long_before_its_queue_runs_dry():
             robot.step()
         queued_x = robot._target[0]  # where the queued jogs end
         assert emulator.moving  # it still had queued motion when the steps stopped
-        assert wait_stopped(emulator, 5.0)
+        assert wait_at_rest(emulator, 5.0)
         assert robot.watchdog_trips >= 1
         assert wait_for(lambda: any(b == JOG_CANCEL and t > began for t, b in emulator.realtime), 5)
         cancels = [t for t, b in emulator.realtime if b == JOG_CANCEL and t > began]
@@ -281,6 +290,112 @@ def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
         robot.reset(far)
         np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
         assert not emulator.moving
+
+
+XYZ_CONFIG = dataclasses.replace(CONFIG, mapping=dataclasses.replace(CONFIG.mapping, pan_axis="Z"))
+
+
+def test_a_3_axis_grbl_turns_the_pan_with_z():
+    """Classic GRBL 1.1h has X, Y and Z only (an A word is error:20): with pan_axis = "Z" the
+    head follows the commanded arc and the pan turns on Z."""
+    three = MachineSettings(axes="XYZ", start=(200.0, 200.0, 0.0))
+    with emulated_gantry(settings=three, config=XYZ_CONFIG) as (emulator, camera):
+        with connect(emulator, camera, config=XYZ_CONFIG) as robot:
+            robot.reset(np.array([[0.0, 0.0, 0.5]]))
+            robot.drive(np.array([[0.3, 0.6]]))  # an arc: the heading turns
+            for _ in range(10):
+                robot.step()
+            assert wait_stopped(emulator, 2.0)
+            np.testing.assert_allclose(robot.pose()[0], robot._commanded, atol=0.02)
+        assert robot._commanded[2] > 0.6
+        jogs = [line for line in emulator.lines if line.startswith("$J=G91")]
+        assert jogs and all("Z" in line and "A" not in line for line in jogs)
+
+
+def test_a_pan_on_an_axis_the_device_does_not_have_is_refused_saying_what_to_set():
+    three = MachineSettings(axes="XYZ", start=(200.0, 200.0, 0.0))
+    with emulated_gantry(settings=three, config=XYZ_CONFIG) as (emulator, camera):
+        with pytest.raises(HalFault, match=r'reports 3 axes \(X, Y, Z\).*pan_axis = "Z"'):
+            connect(emulator, camera)  # the default config: the pan on A
+        assert not any(line.startswith("$J") for line in emulator.lines)  # nothing moved
+
+
+def test_the_rx_buffer_is_learnt_from_the_device():
+    """$I says the device's RX buffer is 64 bytes while the config says 128: character counting
+    uses the device's, so nothing it is sent overflows."""
+    small = MachineSettings(start=CENTRE, rx_buffer=64)
+    with emulated_gantry(settings=small) as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.array([[1.0, -0.5]]))
+        for _ in range(10):
+            robot.step()
+        assert emulator.overflows == 0
+        np.testing.assert_allclose(robot.pose()[0], robot._commanded, atol=0.5)
+
+
+def test_after_a_limit_alarm_close_returns_promptly_with_a_soft_reset():
+    """After ALARM:1 GRBL answers nothing, not even a status query, until a soft reset: close()
+    resets it, returns and releases the backend; the device stays locked in Alarm."""
+    with emulated_gantry() as (emulator, camera):
+        robot = connect(emulator, camera)
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.alarm(1)
+        with pytest.raises(HalFault, match=r"ALARM:1 \(hard limit"):
+            for _ in range(20):
+                robot.step()
+        began = time.monotonic()
+        robot.close()
+        took = time.monotonic() - began
+        assert robot.closed
+        assert any(b == SOFT_RESET for t, b in emulator.realtime if t >= began)
+        assert emulator.state == "Alarm"  # never unlocked behind the user's back
+        # Promptly: within the waits the config allows, not after a stop that cannot come.
+        limit = CONFIG.serial.answer_timeout + CONFIG.serial.banner_timeout
+        assert took < limit, took
+
+
+def test_a_device_that_takes_no_more_lines_is_soft_reset_and_named():
+    """A GRBL that answers status queries but no lines (a real 1.1h was seen so after repeated
+    jog cancels; the emulator's deaf_on_repeated_cancel fault) is found out within the answer
+    timeout, soft-reset and reported as what it is."""
+    deafening = Faults(deaf_on_repeated_cancel=True)
+    with (
+        emulated_gantry(faults=deafening) as (emulator, camera),
+        connect(emulator, camera) as robot,
+    ):
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        robot._write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
+        robot._write(JOG_CANCEL)
+        assert wait_for(lambda: emulator.machine.deaf, 2.0)
+        with pytest.raises(HalFault, match=r"answers status queries and is not moving.*soft-reset"):
+            for _ in range(30):
+                robot.step()
+        assert not emulator.machine.deaf  # the reset cleared it
+        assert wait_stopped(emulator, 1.0)
+
+
+def test_one_cancel_per_stop_keeps_a_deafening_device_answering():
+    """The same fault never strikes from the backend's own stops: steps, pauses that let the
+    watchdog stop the head, a reset's stop and close()."""
+    deafening = Faults(deaf_on_repeated_cancel=True)
+    sluggish = MachineSettings(start=CENTRE, acceleration=(150.0, 150.0, 200.0, 30000.0))
+    with emulated_gantry(settings=sluggish, faults=deafening) as (emulator, camera):
+        with connect(emulator, camera) as robot:
+            for start in ([0.0, 0.0, 0.0], [2.0, -1.0, 1.0]):
+                robot.reset(np.array([start]))
+                robot.drive(np.array([[1.0, 0.7]]))
+                for _ in range(6):
+                    robot.step()
+                time.sleep(0.4)  # the watchdog stops the head
+                assert robot.watchdog_trips >= 1
+                for _ in range(3):
+                    robot.step()
+            assert not emulator.machine.deaf
+        assert not emulator.machine.deaf
 
 
 def test_the_wall_keeps_the_head_in_the_arena(rig):

@@ -7,6 +7,7 @@ jog line back the way the device would, and accumulates the increments from the 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -20,10 +21,17 @@ from model.config import MAX_CENTRE_DISTANCE, WorldConfig
 
 #: The soft limits' tolerance on targets rounded to the 0.001 mm that jog lines carry.
 SLACK_MM = 0.002
+
+
 #: What the device parses: an incremental jog, axes it does not move left out, feed always given.
-JOG = re.compile(
-    rb"\$J=G91(?: X(-?\d+\.\d{3}))?(?: Y(-?\d+\.\d{3}))?(?: A(-?\d+\.\d{3}))? F(\d+\.\d)\n"
-)
+def _jog_pattern(pan_axis: str) -> re.Pattern[bytes]:
+    pan = pan_axis.encode()
+    return re.compile(
+        rb"\$J=G91(?: X(-?\d+\.\d{3}))?(?: Y(-?\d+\.\d{3}))?(?: " + pan + rb"(-?\d+\.\d{3}))?"
+        rb" F(\d+\.\d)\n"
+    )
+
+
 #: Short sequences from random states (thousands in all), and a few long ones.
 SHORT_SEQUENCES = 1000
 SHORT_STEPS = 10
@@ -37,9 +45,15 @@ WORLD = WorldConfig()
 MIRRORED = GantryConfig(
     mapping=Mapping(scale=3.0, origin=(120.0, 300.0), signs=(-1, -1), pan_sign=-1, pan_offset=90.0),
     travel=Travel(x=(66.0, 174.0), y=(246.0, 400.0), a=(-10000.0, 10000.0)),
-    motion=Motion(control_dt=0.05, jogs_per_step=3),
+    motion=Motion(control_dt=0.05, jogs_per_step=3, queue_ahead=0.02),
 )
-CONFIGS = {"default": GantryConfig(), "mirrored": MIRRORED}
+#: The mirrored mapping with the pan on each other axis it may be on (Z: a 3-axis GRBL 1.1).
+CONFIGS = {"default": GantryConfig(), "mirrored": MIRRORED} | {
+    f"mirrored, pan on {axis}": dataclasses.replace(
+        MIRRORED, mapping=dataclasses.replace(MIRRORED.mapping, pan_axis=axis)
+    )
+    for axis in ("B", "C", "Z")
+}
 
 
 def _motor_sequence(kind: str, steps: int, rng: np.random.Generator) -> np.ndarray:
@@ -85,12 +99,13 @@ def _run_device(
     seconds = config.motion.control_dt / config.motion.jogs_per_step
     x, y, a = (float(v) for v in target)
     positions, ends = [], []
+    jog = _jog_pattern(config.mapping.pan_axis)
     for step, command in enumerate(motors, start=1):
         # As GantryBackend._advance chains them.
         pose, heading, targets = plan_step(pose, heading, command, config=config, world=WORLD)
         lines = jog_lines(target, targets, seconds, config)
         for line in lines:
-            match = JOG.fullmatch(line)
+            match = jog.fullmatch(line)
             assert match, line
             dx, dy, da = (float(v) if v else 0.0 for v in match.groups()[:3])
             feed = float(match.group(4))
@@ -207,7 +222,7 @@ def test_targets_on_the_rim_within_the_slack_are_sent():
     config = GantryConfig()
     edge = 200.0 + REACH + 0.9 * SLACK_MM
     lines = jog_lines(START, np.array([[edge, 200.0, 0.0]]), 1.0, config)
-    assert len(lines) == 1 and JOG.fullmatch(lines[0]).group(1) == b"90.002"
+    assert len(lines) == 1 and _jog_pattern("A").fullmatch(lines[0]).group(1) == b"90.002"
     with pytest.raises(HalError):
         jog_lines(START, np.array([[edge + 0.9 * SLACK_MM, 200.0, 0.0]]), 1.0, config)
 

@@ -1255,12 +1255,3 @@ class GrblMachine:
     def _draw(self, bounds: tuple[float, float]) -> float:
         low, high = bounds
         return low if high == low else self._random.uniform(low, high)
-
-
-def __getattr__(name: str) -> object:
-    # GrblEmulator moved to hal/emulator/pty.py; code written against machine.py still finds it.
-    if name == "GrblEmulator":
-        from hal.emulator.pty import GrblEmulator
-
-        return GrblEmulator
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

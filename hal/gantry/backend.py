@@ -69,6 +69,11 @@ POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
 CRITICAL_ALARMS = frozenset({1, 2})
 #: Soft resets sent, banner_timeout / RESET_TRIES apart, before a device is given up as silent.
 RESET_TRIES = 3
+#: Seconds past the longest deceleration (the slowest axis from its max rate) after which a
+#: jog cancel is over: a head still jogging then runs a jog planned after it.
+CANCEL_MARGIN = 0.05
+#: Seconds between the watchdog's status polls while the head it stopped comes to rest.
+_SETTLE_POLL = 0.05
 #: Seconds a stop waits for a status report at a time.
 _STOP_POLL = 0.1
 #: Seconds a stop takes at most, when the device's rates and accelerations are not known.
@@ -143,6 +148,10 @@ class GantryBackend(Backend):
         #: Status polls taken _POLL_LEAD s before a moving timestep ended, and those of them that
         #: found the head stopped (the planner had run dry: the machine stopped between steps).
         self.lead_polls = 0
+        #: Jogs the device refused (error:8) because it ran the one before as a cycle (Run).
+        self.refused_jogs = 0
+        self._refused = False  # in the last step
+        self._refused_before = False  # and in the one before it
         self.dry_polls = 0
         self._lead_poll: float | None = None
         # The distance (arena units) between the measured and the commanded position at each
@@ -163,6 +172,7 @@ class GantryBackend(Backend):
         #: A jog cancel has been sent and no status report since has shown the state leave Jog:
         #: GRBL 1.1 must not be sent another (a cancel during a cancel can leave it deaf).
         self._cancel_sent = False
+        self._cancel_time = -math.inf
         #: The device raised ALARM:1 or 2 and answers nothing, not even ``?``, until reset.
         self._critical = False
         #: The device's planner blocks, from ``$I`` (None: not reported).
@@ -467,6 +477,16 @@ class GantryBackend(Backend):
                     return HalFault(f"{text!r} arrived with no line in flight: stream lost")
                 sent, _ = self._pending.popleft()
                 self._counter.answered()
+                jog = sent.startswith(b"$J=G91")  # a step's (a reset's move is G53)
+                if jog and line.kind == "error" and line.code == 8:
+                    # GRBL started the jog before it as a cycle (the planner ran dry while it
+                    # was planned): it refuses jogs until that ends. Nothing moved that was not
+                    # commanded; the next step stops the cycle and carries on from the head.
+                    self.refused_jogs += 1
+                    self._refused = True
+                    self._tripped = True
+                    log.info("gantry: jog refused while a cycle ran (error:8): %s", sent)
+                    return None
                 if line.kind == "error":
                     return HalFault(
                         f"the device answered error:{line.code} "
@@ -537,17 +557,26 @@ class GantryBackend(Backend):
         self._cancel()
 
     def _cancel(self) -> None:
-        """One jog cancel per jog: none while one sent is still stopping the head (GRBL 1.1
-        ignores a second at best; a device went deaf to lines after one). A jog that GRBL
-        started as a cycle (state Run) ignores a jog cancel: it gets a feed hold. Never
-        raises."""
+        """One jog cancel per jog: none while one sent may still be stopping the head (GRBL 1.1
+        ignores a second at best; a device went deaf to lines after one). Once the longest
+        deceleration is over, a head still reported in Jog runs a jog planned after the cancel
+        (a line that was waiting for room in the planner runs to the target it was parsed with,
+        gnea/grbl#95), and gets a cancel of its own. A jog that GRBL started as a cycle (state
+        Run) ignores a jog cancel: it gets a feed hold. Never raises."""
         if self._link_lost or self._link is None:
             return
         with self._cond:
-            if self._cancel_sent or self._resetting:
+            if self._resetting:
                 return
-            run = self._status is not None and self._status.state == "Run"
+            status, now = self._status, time.monotonic()
+            if self._cancel_sent:
+                over = self._cancel_time + self._stop_time() + CANCEL_MARGIN
+                jogging = status is not None and status.state == "Jog"
+                if not (now > over and jogging and self._status_time > over):
+                    return
+            run = status is not None and status.state == "Run"
             self._cancel_sent = not run
+            self._cancel_time = now
         with contextlib.suppress(HalFault):
             self._write(protocol.FEED_HOLD if run else protocol.JOG_CANCEL)
 
@@ -587,12 +616,23 @@ class GantryBackend(Backend):
     def _send(self, line: bytes) -> None:
         """Send one line once the device's RX buffer has room for it (character counting)."""
         timeout = self.config.serial.answer_timeout
-        with self._cond:
-            # Under the lock, so that no line follows a fault the reader has just seen.
-            self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
-            self._counter.sent(line)
-            self._pending.append((line, time.monotonic()))
-            self._write(line)
+        for attempt in range(2):
+            try:
+                with self._cond:
+                    # Under the lock, so that no line follows a fault the reader has just seen.
+                    self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
+                    self._send_now(line)
+                    return
+            except HalTimeout:
+                if attempt:
+                    raise
+                self._check_answers()  # a deaf device is reset and named; a busy one waited for
+
+    def _send_now(self, line: bytes) -> None:
+        """Send a line that fits the device's RX buffer (the caller holds the lock)."""
+        self._counter.sent(line)
+        self._pending.append((line, time.monotonic()))
+        self._write(line)
 
     def _no_answer_message(self) -> str:
         oldest = self._pending[0][0].decode().strip() if self._pending else "?"
@@ -654,30 +694,53 @@ class GantryBackend(Backend):
 
     def _watch(self) -> None:
         """The watchdog's thread: no new step's jogs for ``motion.watchdog`` seconds after the
-        last ones were sent cancels the jog."""
+        last ones were sent cancels the jog. Until the head has stopped with every line
+        answered, or a step takes over, it then watches the status: a jog line that was waiting
+        for room in the planner runs after the cancel, to the target it was parsed with
+        (gnea/grbl#95), and gets a cancel of its own once the first one is over."""
+        settling = False
+        last_poll = -math.inf
         while not self._threads_stop.wait(_POLL):
             if self._motion_watch.check(self._halt):
                 self.watchdog_trips += 1
+                settling = True
                 log.info(
                     "gantry watchdog: no new jogs %.2f s after the last step's, jog cancelled",
                     self._motion_watch.limit,
                 )
+            if not settling:
+                continue
+            if self._motion_watch.in_step or self._fault is not None or self._resetting:
+                settling = False  # the step (or the fault's handling) stops the head itself
+                continue
+            with self._cond:
+                status, fresh = self._status, self._status_time > last_poll
+                done = fresh and status.state in ("Idle", "Alarm") and not self._pending
+            if done:
+                settling = False
+            elif fresh and status.state in ("Jog", "Run"):
+                self._cancel()  # nothing while the last cancel is still stopping the head
+            if time.monotonic() - last_poll >= _SETTLE_POLL:
+                last_poll = time.monotonic()
+                with contextlib.suppress(HalFault):
+                    self._write(protocol.STATUS_QUERY)
 
     def _stop_and_wait(self) -> None:
         """Stop the motion and wait until the device reports it stopped (Idle, Alarm or
         Hold:0) with every line answered, or has been soft-reset (which stops the steppers at
         once and voids every line in flight).
 
-        One jog cancel per jog, and nothing else decided until the state has left Jog: lines
-        still in the device's buffer run after a cancel, and their jog is cancelled in turn. A
+        One jog cancel per jog (:meth:`_cancel`), and nothing else decided until the state has
+        left Jog: lines still in the device's buffer run after a cancel, and their jog is
+        cancelled in turn, as is a jog still running after the longest deceleration. A
         jog that GRBL started as a cycle (Run, which ignores a jog cancel) is held, and the hold
         soft-reset once the head has stopped (no alarm, position kept). A device that sends
         nothing for answer_timeout (GRBL after ALARM:1 or 2 answers nothing until reset) is
         soft-reset, and so is one that answers status queries but takes no more lines (the
-        fault is recorded). If the head has not stopped when any deceleration would have
-        ended, the cancel is sent once more (it may have been lost), then a feed hold, then a
-        soft reset: the fault is recorded, as the position may be lost. HalTimeout where not
-        even a soft reset gets an answer."""
+        fault is recorded). If the head has not stopped STOP_TIMEOUT after any deceleration
+        would have ended, a feed hold follows, and after as long again a soft reset: the fault
+        is recorded, as the position may be lost. HalTimeout where not even a soft reset gets
+        an answer."""
         patience = self._stop_time() + STOP_TIMEOUT
         started = time.monotonic()
         deadline = started + patience
@@ -713,9 +776,6 @@ class GantryBackend(Backend):
                 escalations += 1
                 deadline = now + patience
                 if escalations == 1:
-                    with self._cond:
-                        self._cancel_sent = False  # the cancel may have been lost
-                elif escalations == 2:
                     self._write(protocol.FEED_HOLD)
                 else:
                     self._reset_to_stop(
@@ -897,8 +957,22 @@ class GantryBackend(Backend):
     def _advance(self) -> None:
         m = self.config.motion
         self._motion_watch.begin()  # commanding: waits for a stop the watchdog is making
+        if self._refused:
+            self._refused = False
+            if self._refused_before:
+                raise self._fault_now(
+                    HalFault(
+                        f"the gantry on {self.port} refused jogs with error:8 "
+                        f"({protocol.error_meaning(8)}) in two timesteps running: it is not "
+                        "idle or jogging, and its state does not say why"
+                    )
+                )
+            self._refused_before = True
+        else:
+            self._refused_before = False
         if self._tripped:
-            # The watchdog stopped the head short of its target: carry on from where it is.
+            # The watchdog stopped the head short of its target (or a jog was refused): carry
+            # on from where it is.
             self._stop_and_wait()
             now = self._measured()
             self._commanded = self._arena_pose(now)
@@ -1009,6 +1083,11 @@ class GantryBackend(Backend):
             self._frame_index = frame.index
             if frame.time >= self._step_end:
                 return frame
+
+    def _fault_now(self, error: HalError) -> HalError:
+        """Record ``error`` as the backend's fault (stopping the motion) and return it."""
+        self._fail(error)
+        return error
 
     def _check_link(self) -> None:
         """Raise a device fault if there is one, asking for a status report to find out; a

@@ -43,6 +43,11 @@ class Watchdog:
         """Whether commanded motion is being watched."""
         return self._since is not None
 
+    @property
+    def in_step(self) -> bool:
+        """Whether a step is under way (between :meth:`begin` and :meth:`end`)."""
+        return self._in_step
+
     def begin(self) -> None:
         """A step begins: nothing is watched until its commands are out. If the watchdog is
         stopping the motion at this moment, this waits until it has."""
