@@ -281,6 +281,20 @@ def test_a_status_report_without_the_machine_position_is_a_clear_fault(rig, repo
         assert wait_stopped(emulator, 2.0)
 
 
+def test_a_reset_right_after_steps_is_not_cancelled_by_the_watchdog(rig):
+    """The watchdog guards the steps' motion: a reset's move, begun within its limit of the last
+    step and taking longer, must still reach the start pose."""
+    with connect(*rig) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        for _ in range(3):
+            robot.step()
+        far = np.array([[-12.0, 8.0, -2.0]])  # about 70 mm: over a second at the move feed
+        robot.reset(far)
+        np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
+        assert robot.watchdog_trips == 0
+
+
 def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
     """A machine slower than the configured move feed ($110 at 600 mm/min, a fifth of it) still
     reaches a far start pose: the wait is counted at the rate the machine can move."""

@@ -888,6 +888,7 @@ class GantryBackend(Backend):
         return xy, a
 
     def _move_to(self, pose: np.ndarray) -> None:
+        self._motion_watch.disarm()  # the steps are over: the watchdog must not cancel this move
         self._stop_and_wait()
         now = self._measured()
         mapping = self.config.mapping
