@@ -98,6 +98,27 @@ def test_a_lost_position_is_never_just_unlocked():
         assert "$X" not in emulator.lines
 
 
+def test_a_reconnect_after_an_earlier_alarm_3_needs_homing_or_an_explicit_unlock(caplog):
+    """An earlier session reset the device while it moved (ALARM:3); GRBL does not repeat the
+    cause after a reset, so the next connection sees only a lock of unknown cause: refused as
+    needing homing by default, unlocked only when asked, with a warning."""
+    with emulated_gantry() as (emulator, camera):
+        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link.write(b"$J=G91 X100 F1000\n")
+        time.sleep(0.2)
+        link.write(SOFT_RESET)  # the earlier session's reset: ALARM:3
+        assert wait_for(lambda: emulator.state == "Alarm", 2.0)
+        time.sleep(0.6)  # the alarm's report and the banner go to the earlier session
+        link.close()
+        with pytest.raises(HalFault, match=r"no ALARM line.*position is unknown.*needs homing"):
+            connect(emulator, camera)
+        assert "$X" not in emulator.lines
+        with connect(emulator, camera, config=_config(on_alarm_at_start="unlock")):
+            assert "$X" in emulator.lines
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any("unknown cause: the machine position is unknown" in w for w in warnings), warnings
+
+
 def test_a_port_without_a_grbl_device_times_out_with_a_clear_error():
     master, slave = os.openpty()
     try:

@@ -269,23 +269,29 @@ class GantryBackend(Backend):
     def _leave_start_alarm(self) -> None:
         action = self.config.serial.on_alarm_at_start
         seen = ", ".join(f"ALARM:{c} ({protocol.alarm_meaning(c)})" for c in self._alarms) or (
-            "no ALARM line since we connected (locked before: at power-up with homing enabled, "
-            "or by an alarm in an earlier session)"
+            "no ALARM line since we connected: locked at power-up with homing enabled, or by an "
+            "alarm before a reset (GRBL does not repeat an alarm's cause after a reset: an "
+            "ALARM:3 of an earlier session loses the position too)"
         )
         lost = POSITION_LOST_ALARMS.intersection(self._alarms)
         if action == "refuse" or (action == "unlock" and lost):
-            why = "its position is lost, so it must be homed" if lost else "nothing is unlocked"
+            if lost:
+                why = "its position is lost, so it must be homed"
+            else:
+                why = "its position is unknown, so it needs homing; nothing is unlocked"
             raise HalFault(
                 f"the gantry on {self.port} is in Alarm at connect: {seen}; {why} unless "
-                "configured. Check the machine, then home ($H) or unlock ($X) it yourself, or "
-                'set serial.on_alarm_at_start = "home" (or "unlock") in the gantry config '
-                "(sagabot transfer --on-alarm home)."
+                "configured. Check the machine, then home ($H) it yourself, or set "
+                'serial.on_alarm_at_start = "home" in the gantry config (sagabot transfer '
+                "--on-alarm home)"
+                + ("." if lost else '; "unlock" ($X, --on-alarm unlock) if you know where it is.')
             )
         log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
         if action == "unlock" and not self._alarms:
             log.warning(
-                "gantry: unlocking a lock of unknown cause: machine positions, and so the soft "
-                "limits, are only as good as where the head was at power-up; home it if unsure"
+                "gantry: unlocking a lock of unknown cause: the machine position is unknown, "
+                "and the soft limits are only as good as where the head really is; home it if "
+                "unsure"
             )
         if action == "home":
             self._send(b"$H\n")
