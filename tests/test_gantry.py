@@ -268,6 +268,24 @@ def test_a_device_error_stops_motion_and_names_the_error(rig):
             robot.read()
 
 
+def test_jogs_refused_with_error_8_in_two_timesteps_running_are_a_fault():
+    """A jog refused with error:8 once (GRBL ran the one before as a cycle) is skipped and the
+    next step carries on; refused step after step, it is a fault that names the code."""
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.faults.error = 8
+        try:
+            with pytest.raises(HalFault, match=r"refused jogs with error:8 .* two timesteps"):
+                for _ in range(6):
+                    robot.step()
+        finally:
+            emulator.faults.error = None
+        assert robot.refused_jogs >= 2
+        assert wait_stopped(emulator, 2.0)
+
+
 def test_a_device_that_resets_itself_is_a_fault():
     with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
@@ -296,7 +314,7 @@ def test_a_status_report_without_the_machine_position_is_a_clear_fault(rig, repo
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
         robot.step()
-        robot._on_line(report + b"\r\n")  # as the reader thread would take it in
+        robot.link.take_line(report + b"\r\n")  # as the reader thread would take it in
         with pytest.raises(HalFault, match=r"garbled status report .* no machine position of 4"):
             robot.pose()
         assert wait_stopped(emulator, 2.0)
@@ -403,8 +421,8 @@ def test_a_device_that_takes_no_more_lines_is_soft_reset_and_named():
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
         robot.step()
-        robot._write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
-        robot._write(JOG_CANCEL)
+        robot.link.write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
+        robot.link.write(JOG_CANCEL)
         assert wait_for(lambda: emulator.machine.deaf, 2.0)
         with pytest.raises(HalFault, match=r"answers status queries and is not moving.*soft-reset"):
             for _ in range(30):

@@ -21,18 +21,16 @@ Safety, in this code and not only in the firmware:
   or an alarm, sends something we cannot parse, resets itself, or the link breaks; the call that
   notices raises :class:`hal.api.HalFault` with the meaning of the code;
 * an alarm is never cleared by us after connect; at connect only as configured
-  (``serial.on_alarm_at_start``), and a lost position (ALARM:1 or 3) always needs homing.
+  (``serial.on_alarm_at_start``): a lost position, or a lock of unknown cause, needs homing.
 
-Timeouts on a busy computer: a wait for the device (an answer, a status report, room in its
-buffer) times out only once the reader thread has taken in everything the device sent before the
-deadline, so a reader that the operating system did not run for a while is not mistaken for a
-silent device; and a device fault noticed while waiting for a camera frame is the error raised,
-not the camera's timeout.
+The serial link (link.py) reads and acts on what the device sends, streams lines with character
+counting and times waits so that a busy computer is not taken for a silent device; this module
+decides what the motion is and how to stop it. A device fault noticed while waiting for a camera
+frame is the error raised, not the camera's timeout.
 """
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import logging
 import math
@@ -42,7 +40,6 @@ import time
 from typing import TYPE_CHECKING
 
 import numpy as np
-import serial
 
 from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
@@ -50,6 +47,7 @@ from hal.gantry import protocol
 from hal.gantry.calibration import Calibration, CalibrationError, photo_from_frame
 from hal.gantry.config import GantryConfig
 from hal.gantry.kinematics import touch, wrap_angle
+from hal.gantry.link import GrblLink
 from hal.gantry.motion import jog_lines, plan_step
 from hal.gantry.watchdog import Watchdog
 from model.config import MAX_CENTRE_DISTANCE, WorldConfig
@@ -59,29 +57,19 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: How often the reader thread wakes without data, and the watchdog checks, seconds.
+#: How often the watchdog checks, seconds.
 _POLL = 0.01
 #: A status report older than this is refreshed before it is used as the measured pose.
 STATUS_MAX_AGE = 0.05
-#: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
-POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
-#: Alarms after which GRBL answers nothing, not even a status query, until a soft reset.
-CRITICAL_ALARMS = frozenset({1, 2})
-#: Soft resets sent, banner_timeout / RESET_TRIES apart, before a device is given up as silent.
-RESET_TRIES = 3
 #: Seconds past the longest deceleration (the slowest axis from its max rate) after which a
 #: jog cancel is over: a head still jogging then runs a jog planned after it.
-CANCEL_MARGIN = 0.05
+CANCEL_MARGIN = 0.02
 #: Seconds between the watchdog's status polls while the head it stopped comes to rest.
-_SETTLE_POLL = 0.05
+_SETTLE_POLL = 0.02
 #: Seconds a stop waits for a status report at a time.
 _STOP_POLL = 0.1
 #: Seconds a stop takes at most, when the device's rates and accelerations are not known.
 _DEFAULT_STOP_TIME = 0.5
-#: Seconds without a line from the device after its reset banner before connecting goes on.
-QUIET = 0.1
-#: Seconds a homing cycle at connect may take.
-HOMING_TIMEOUT = 60.0
 #: A reset move has arrived when every axis is within this of its target (mm, degrees).
 ARRIVED = 0.01
 #: Seconds a step's read() waits for a new camera frame, by default.
@@ -93,9 +81,6 @@ STOP_TIMEOUT = 1.0
 PAN_UNWIND = 4 * math.pi
 #: Seconds before the end of a control timestep at which the status is polled.
 _POLL_LEAD = 0.02
-#: Seconds past a deadline that a wait gives the reader thread to take in what the device has
-#: sent; a reader that stays behind for longer is an error of its own.
-READER_GRACE = 5.0
 #: Seconds between checks for a device fault while waiting for a camera frame.
 _FRAME_SLICE = 0.05
 
@@ -157,39 +142,14 @@ class GantryBackend(Backend):
         # The distance (arena units) between the measured and the commanded position at each
         # read: count, sum, max.
         self._lag = [0, 0.0, 0.0]
-        self._cond = threading.Condition()
-        self._write_lock = threading.Lock()
-        self._pending: collections.deque[tuple[bytes, float]] = collections.deque()
-        self._counter = protocol.CharacterCounter(self.config.serial.rx_buffer)
-        self._status: protocol.Status | None = None
-        self._status_time = -math.inf
-        self._fault: HalError | None = None
-        self._link_lost = False
-        self._banners = 0
-        #: A soft reset of ours is under way: its banner, and what the device says before it,
-        #: are expected.
-        self._resetting = False
-        #: A jog cancel has been sent and no status report since has shown the state leave Jog:
-        #: GRBL 1.1 must not be sent another (a cancel during a cancel can leave it deaf).
+        #: A jog cancel has been sent and may still be stopping the head: GRBL 1.1 must not be
+        #: sent another (a cancel during a cancel can leave it deaf). When, and after how many
+        #: of the link's soft resets (one voids it).
         self._cancel_sent = False
         self._cancel_time = -math.inf
-        #: The device raised ALARM:1 or 2 and answers nothing, not even ``?``, until reset.
-        self._critical = False
-        #: The device's planner blocks, from ``$I`` (None: not reported).
-        self.planner_blocks: int | None = None
+        self._cancel_resets = 0
         #: Where the pan is among a status report's positions (from ``$I``'s AXS where given).
         self._pan_index = self.config.mapping.pan_index
-        self._messages: list[str] = []  # the [...] lines while connecting
-        #: The device's $N settings as read at connect ($$).
-        self.machine_settings: dict[int, float] = {}
-        self._last_line = time.monotonic()
-        #: When the reader thread last found nothing more to take in from the link: everything
-        #: the device sent before then has been read and acted on.
-        self._drained_at = -math.inf
-        self._wco: tuple[float, ...] | None = None
-        self._axes = 0  # how many axes the device's status reports give, learnt at connect
-        self._alarms: list[int] = []
-        self._connecting = True
         self._motion_watch = Watchdog(self.config.motion.watchdog)
         self._tripped = False
         self._was_reset = False
@@ -204,13 +164,13 @@ class GantryBackend(Backend):
         self._threads_stop = threading.Event()
         self._grabber: FrameGrabber | None = None
         self._owns_grabber = False
-        self._link = None
+        self._watchdog: threading.Thread | None = None
+        self.link: GrblLink | None = None
         try:
-            self._link = self._open(port)
-            self._link.reset_input_buffer()  # what the device said before we came is stale
-            self._reader = threading.Thread(target=self._read_loop, name="gantry-reader")
-            self._reader.daemon = True
-            self._reader.start()
+            self.link = GrblLink(
+                port, self.config.serial, on_fault=self._halt, on_status=self._status_seen,
+                on_answer=self._answered,
+            )  # fmt: skip
             self._connect()
             self._watchdog = threading.Thread(target=self._watch, name="gantry-watchdog")
             self._watchdog.daemon = True
@@ -221,126 +181,49 @@ class GantryBackend(Backend):
             self._release()
             raise
 
+    @property
+    def machine_settings(self) -> dict[int, float]:
+        """The device's $N settings as read at connect ($$)."""
+        return self.link.machine_settings
+
+    @property
+    def planner_blocks(self) -> int | None:
+        """The device's planner blocks, from ``$I`` (None: not reported)."""
+        return self.link.build.planner_blocks
+
     # Bringing the device up.
-    def _open(self, port: str) -> serial.SerialBase:
-        try:
-            link = serial.serial_for_url(port, self.config.serial.baud, timeout=_POLL)
-            # A device that stops reading must not block a write (a stop included) for ever.
-            link.write_timeout = self.config.serial.answer_timeout
-            return link
-        except (serial.SerialException, OSError, ValueError) as error:
-            raise HalFault(f"cannot open the gantry's serial port {port!r}: {error}") from error
-
     def _connect(self) -> None:
-        """Soft-reset to learn the device's state, then unlock or home only as configured."""
-        s = self.config.serial
-        self._write(protocol.SOFT_RESET)
-        self._wait(lambda: self._banners > 0, s.banner_timeout,
-                   f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
-                   f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
-        # Let the reset's output (ALARM:3, messages, a banner that crossed our reset) settle.
-        deadline = time.monotonic() + s.banner_timeout
-        while time.monotonic() - self._last_line < QUIET and time.monotonic() < deadline:
-            time.sleep(_POLL)
-        with self._cond:  # answers to lines sent before we came are not ours
-            self._pending.clear()
-            self._counter.reset()
-        status = self._poll()
-        if status.mpos is None:
-            raise HalFault(
-                "the device reports work positions (WPos) without a work offset: set $10=1 "
-                "so that its status reports give machine positions (MPos)"
-            )
-        self._axes = len(status.mpos)
+        """Soft-reset to learn the device's state, check its axes, unlock or home only as
+        configured, read its settings and check them against what the controller needs."""
+        self.link.start()
         self._check_axes()
-        if status.state == "Alarm":
-            self._leave_start_alarm()
-        self._send(b"$$\n")
-        self._wait_answered(timeout=s.answer_timeout)
-        with self._cond:
-            self._messages.clear()
-        self._send(b"$I\n")
-        self._wait_answered(timeout=s.answer_timeout)
-        self._learn_build()
+        if self.link.status.state == "Alarm":
+            self.link.leave_start_alarm()
+        self.link.read_settings()
+        self._learn_axes()
         self._check_machine()
-        self._connecting = False
-        self._raise_fault()
+        self.link.connected()
 
-    def _leave_start_alarm(self) -> None:
-        action = self.config.serial.on_alarm_at_start
-        seen = ", ".join(f"ALARM:{c} ({protocol.alarm_meaning(c)})" for c in self._alarms) or (
-            "no ALARM line since we connected: locked at power-up with homing enabled, or by an "
-            "alarm before a reset (GRBL does not repeat an alarm's cause after a reset: an "
-            "ALARM:3 of an earlier session loses the position too)"
-        )
-        lost = POSITION_LOST_ALARMS.intersection(self._alarms)
-        if action == "refuse" or (action == "unlock" and lost):
-            if lost:
-                why = "its position is lost, so it must be homed"
-            else:
-                why = "its position is unknown, so it needs homing; nothing is unlocked"
+    def _learn_axes(self) -> None:
+        """Where the pan is, from ``$I``'s AXS line where the device gives one."""
+        axes, pan = self.link.build.axes, self.config.mapping.pan_axis
+        if axes is None:
+            return
+        if axes[:2] != "XY" or pan not in axes:
             raise HalFault(
-                f"the gantry on {self.port} is in Alarm at connect: {seen}; {why} unless "
-                "configured. Check the machine, then home ($H) it yourself, or set "
-                'serial.on_alarm_at_start = "home" in the gantry config (sagabot transfer '
-                "--on-alarm home)"
-                + ("." if lost else '; "unlock" ($X, --on-alarm unlock) if you know where it is.')
+                f"the device on {self.port} has the axes {axes} ($I) but the gantry needs X, Y "
+                f"and the pan on {pan} (mapping.pan_axis): set pan_axis under [mapping] to one "
+                f"of {list(axes[2:])}"
             )
-        log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
-        if action == "unlock" and not self._alarms:
-            log.warning(
-                "gantry: unlocking a lock of unknown cause: the machine position is unknown, "
-                "and the soft limits are only as good as where the head really is; home it if "
-                "unsure"
-            )
-        if action == "home":
-            self._send(b"$H\n")
-            try:
-                self._wait_answered(timeout=HOMING_TIMEOUT)
-            except BaseException:
-                self._write(protocol.SOFT_RESET)  # a feed hold does not stop a homing cycle
-                raise
-        else:
-            self._send(b"$X\n")
-            self._wait_answered(timeout=self.config.serial.answer_timeout)
-        status = self._poll()
-        if status.state == "Alarm":
-            codes = ", ".join(f"ALARM:{c}" for c in self._alarms) or "no alarm code"
-            raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
-
-    def _learn_build(self) -> None:
-        """What ``$I`` told: the RX buffer and planner sizes, and where the axes are."""
-        try:
-            info = protocol.parse_build_info(self._messages)
-        except ValueError as error:
-            raise HalFault(f"the gantry on {self.port}: {error}") from error
-        rx = info.rx_buffer
-        if rx is not None and rx != self.config.serial.rx_buffer:
-            log.info(
-                "gantry: the device's RX buffer is %d bytes ($I), not serial.rx_buffer = %d: "
-                "using the device's", rx, self.config.serial.rx_buffer
-            )  # fmt: skip
-        if rx is not None:
-            with self._cond:
-                self._counter = protocol.CharacterCounter(rx)
-        self.planner_blocks = info.planner_blocks
-        pan = self.config.mapping.pan_axis
-        if info.axes is not None:
-            if info.axes[:2] != "XY" or pan not in info.axes:
-                raise HalFault(
-                    f"the device on {self.port} has the axes {info.axes} ($I) but the gantry "
-                    f"needs X, Y and the pan on {pan} (mapping.pan_axis): set pan_axis under "
-                    f"[mapping] to one of {list(info.axes[2:])}"
-                )
-            self._pan_index = info.axes.index(pan)
+        self._pan_index = axes.index(pan)
 
     def _check_axes(self) -> None:
         """HalFault, saying what to set, if the pan axis is not among the device's axes."""
-        mapping = self.config.mapping
-        have = protocol.MACHINE_AXES[: self._axes]
-        if mapping.pan_index < self._axes:
+        mapping, count = self.config.mapping, self.link.axes
+        have = protocol.MACHINE_AXES[:count]
+        if mapping.pan_index < count:
             return
-        if self._axes == 3:
+        if count == 3:
             hint = (
                 'for a 3-axis GRBL 1.1 whose Z drives the pan, set pan_axis = "Z" under '
                 '[mapping] in the gantry config (README: "A 3-axis GRBL 1.1")'
@@ -348,7 +231,7 @@ class GantryBackend(Backend):
         else:
             hint = f"set pan_axis under [mapping] to one of {[a for a in have if a in 'ZABC']}"
         raise HalFault(
-            f"the device on {self.port} reports {self._axes} axes ({', '.join(have)}) but the pan "
+            f"the device on {self.port} reports {count} axes ({', '.join(have)}) but the pan "
             f"is configured on {mapping.pan_axis} (mapping.pan_axis): {hint}"
         )
 
@@ -416,144 +299,28 @@ class GantryBackend(Backend):
                 f"{c.width} x {c.height}: wrong camera or wrong calibration file"
             )
 
-    # The link: one reader thread parses everything the device sends.
-    def _read_loop(self) -> None:
-        buffer = bytearray()
-        while not self._threads_stop.is_set():
-            try:
-                data = self._link.read(max(1, self._link.in_waiting))
-                checked = time.monotonic()
-                drained = not self._link.in_waiting
-            except (serial.SerialException, OSError, TypeError, AttributeError) as error:
-                if not self._threads_stop.is_set():
-                    self._link_lost = True
-                    self._fail(HalFault(f"the serial link to {self.port} broke: {error}"))
-                return
-            buffer += data
-            while b"\n" in buffer:
-                raw, _, rest = bytes(buffer).partition(b"\n")
-                buffer = bytearray(rest)
-                self._on_line(raw)
-            if drained:
-                with self._cond:
-                    self._drained_at = checked
-                    self._cond.notify_all()
+    # What the link tells.
+    def _status_seen(self, status: protocol.Status) -> None:
+        """Each status report, as the reader takes it in (under the link's lock)."""
+        if status.state != "Jog":
+            self._cancel_sent = False  # a cancel, if any, is over
 
-    def _on_line(self, raw: bytes) -> None:
-        problem = self._classify_line(raw)
-        if problem is not None:
-            self._fail(problem)
-
-    def _classify_line(self, raw: bytes) -> HalError | None:
-        """Act on one line from the device; what is wrong with it, if anything. Until the
-        connection is up, what the device says before our reset's banner is ignored."""
-        self._last_line = time.monotonic()
-        try:
-            text = raw.decode("ascii").strip()
-        except UnicodeDecodeError:
-            text = None
-        if not text:
-            if text is None and not self._connecting:
-                return HalFault(f"garbled bytes from the device: {raw!r}")
-            return None
-        line = protocol.classify(text)
-        with self._cond:
-            self._cond.notify_all()
-            if line.kind == "banner":
-                self._banners += 1
-                if self._resetting:
-                    self._resetting = False
-                    self._critical = False
-                    return None
-                if not self._connecting:
-                    return HalFault(
-                        f"the device reset itself ({text!r}): queued motion was dropped and its "
-                        "position may be lost"
-                    )
-                return None
-            if line.kind == "alarm" and (self._connecting or self._resetting):
-                self._alarms.append(line.code)  # GRBL reports ALARM:3 before its banner
-                return None
-            if self._connecting and self._banners == 0:
-                return None  # boot noise or the end of someone else's session
-            if line.kind in ("ok", "error"):
-                if not self._pending:
-                    if self._connecting or self._resetting:
-                        return None  # the answer to a line our reset has voided
-                    return HalFault(f"{text!r} arrived with no line in flight: stream lost")
-                sent, _ = self._pending.popleft()
-                self._counter.answered()
-                jog = sent.startswith(b"$J=G91")  # a step's (a reset's move is G53)
-                if jog and line.kind == "error" and line.code == 8:
-                    # GRBL started the jog before it as a cycle (the planner ran dry while it
-                    # was planned): it refuses jogs until that ends. Nothing moved that was not
-                    # commanded; the next step stops the cycle and carries on from the head.
-                    self.refused_jogs += 1
-                    self._refused = True
-                    self._tripped = True
-                    log.info("gantry: jog refused while a cycle ran (error:8): %s", sent)
-                    return None
-                if line.kind == "error":
-                    return HalFault(
-                        f"the device answered error:{line.code} "
-                        f"({protocol.error_meaning(line.code)}) to {sent.decode().strip()!r}"
-                    )
-            elif line.kind == "status":
-                try:
-                    status = protocol.parse_status(text, wco=self._wco)
-                except ValueError as error:
-                    return HalFault(f"garbled status report from the device: {error}")
-                if "WCO" in status.fields:
-                    self._wco = tuple(float(v) for v in status.fields["WCO"].split(","))
-                if self._axes and (status.mpos is None or len(status.mpos) != self._axes):
-                    return HalFault(
-                        f"garbled status report from the device: {text!r} gives no machine "
-                        f"position of {self._axes} axes"
-                    )
-                self._status = status
-                self._status_time = time.monotonic()
-                if status.state != "Jog":
-                    self._cancel_sent = False  # a cancel, if any, is over
-            elif line.kind == "alarm":
-                self._alarms.append(line.code)
-                self._critical = line.code in CRITICAL_ALARMS
-                return HalFault(
-                    f"the device raised ALARM:{line.code} ({protocol.alarm_meaning(line.code)}); "
-                    "it is locked until an operator unlocks ($X) or homes ($H) it - never "
-                    "done automatically"
-                )
-            elif line.kind in ("message", "startup"):
-                log.info("gantry: %s", text)
-                if self._connecting and line.kind == "message":
-                    self._messages.append(text)
-            elif line.kind == "setting":
-                key, _, value = text[1:].partition("=")
-                with contextlib.suppress(ValueError):
-                    self.machine_settings[int(key)] = float(value)
-            elif not self._connecting:
-                return HalFault(f"unexpected line from the device (garbled?): {text!r}")
-        return None
-
-    def _fail(self, error: HalError) -> None:
-        """Record the first fault, stop the motion at once, wake every waiter."""
-        with self._cond:
-            if self._fault is None:
-                self._fault = error
-                log.info("gantry fault: %s", error)  # the next call raises it
-            self._cond.notify_all()
-        self._halt()
+    def _answered(self, sent: bytes, line: protocol.Line) -> bool:
+        """Each answer, as the reader takes it in (under the link's lock); whether an error
+        is dealt with here. GRBL that started the jog before as a cycle (the planner ran dry
+        while it was planned) refuses a step's jogs ($J=G91; a reset's move is G53) with error:8
+        until that ends: nothing moved that was not commanded, and the next step stops the
+        cycle and carries on from where the head is."""
+        if not (line.kind == "error" and line.code == 8 and sent.startswith(b"$J=G91")):
+            return False
+        self.refused_jogs += 1
+        self._refused = True
+        self._tripped = True
+        log.info("gantry: jog refused while a cycle ran (error:8): %s", sent)
+        return True
 
     def _raise_fault(self) -> None:
-        if self._fault is not None:
-            raise self._fault
-
-    def _write(self, data: bytes) -> None:
-        with self._write_lock:
-            try:
-                self._link.write(data)
-            except (serial.SerialException, OSError) as error:
-                self._link_lost = True
-                raise HalFault(f"the serial link to {self.port} broke: {error}") from error
+        self.link.raise_fault()
 
     def _halt(self) -> None:
         """Stop the motion now (a real-time byte skips the line queue); never raises. The head
@@ -569,127 +336,31 @@ class GantryBackend(Backend):
         (a line that was waiting for room in the planner runs to the target it was parsed with,
         gnea/grbl#95), and gets a cancel of its own. A jog that GRBL started as a cycle (state
         Run) ignores a jog cancel: it gets a feed hold. Never raises."""
-        if self._link_lost or self._link is None:
+        if self.link.lost or self.link is None:
             return
-        with self._cond:
-            if self._resetting:
+        with self.link.cond:
+            if self.link.resetting:
                 return
-            status, now = self._status, time.monotonic()
+            status, now = self.link.status, time.monotonic()
+            if self._cancel_sent and self.link.resets != self._cancel_resets:
+                self._cancel_sent = False  # a soft reset since has stopped everything
             if self._cancel_sent:
                 over = self._cancel_time + self._stop_time() + CANCEL_MARGIN
                 jogging = status is not None and status.state == "Jog"
-                if not (now > over and jogging and self._status_time > over):
+                if not (now > over and jogging and self.link.status_time > over):
                     return
             run = status is not None and status.state == "Run"
             self._cancel_sent = not run
             self._cancel_time = now
+            self._cancel_resets = self.link.resets
         with contextlib.suppress(HalFault):
-            self._write(protocol.FEED_HOLD if run else protocol.JOG_CANCEL)
-
-    def _wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
-        """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
-        ``faults``, a fault (raised). The timeout holds only once the reader has taken in what
-        the device sent before it (:meth:`_overdue`)."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                if self._fault is not None and (faults or self._link_lost):
-                    raise self._fault
-                if ready():
-                    return
-                if self._overdue(deadline, message):
-                    raise HalTimeout(message)
-                self._cond.wait(min(max(deadline - time.monotonic(), 0.005), 0.05))
-
-    def _overdue(self, deadline: float, message: str) -> bool:
-        """Whether a wait with this deadline has timed out: the deadline has passed and the
-        reader has drained the link since, so nothing the device said in time is still unread.
-        HalTimeout (naming the reader) if the reader stays behind for ``READER_GRACE``. The
-        caller holds the lock."""
-        now = time.monotonic()
-        if now < deadline:
-            return False
-        if self._drained_at >= deadline or self._link_lost:
-            return True
-        if now >= deadline + READER_GRACE:
-            raise HalTimeout(
-                f"{message}; the gantry's reader thread has not taken in what the device sent for "
-                f"{now - max(self._drained_at, deadline - READER_GRACE):.1f} s: is this computer "
-                "overloaded?"
-            )
-        return False
-
-    def _send(self, line: bytes) -> None:
-        """Send one line once the device's RX buffer has room for it (character counting)."""
-        timeout = self.config.serial.answer_timeout
-        for attempt in range(2):
-            try:
-                with self._cond:
-                    # Under the lock, so that no line follows a fault the reader has just seen.
-                    self._wait(lambda: self._counter.fits(line), timeout, self._no_answer_message())
-                    self._send_now(line)
-                    return
-            except HalTimeout:
-                if attempt:
-                    raise
-                self._check_answers()  # a deaf device is reset and named; a busy one waited for
-
-    def _send_now(self, line: bytes) -> None:
-        """Send a line that fits the device's RX buffer (the caller holds the lock)."""
-        self._counter.sent(line)
-        self._pending.append((line, time.monotonic()))
-        self._write(line)
-
-    def _no_answer_message(self) -> str:
-        oldest = self._pending[0][0].decode().strip() if self._pending else "?"
-        return (
-            f"no answer from the gantry on {self.port} within "
-            f"{self.config.serial.answer_timeout:g} s to {oldest!r}"
-        )
-
-    def _check_answers(self) -> None:
-        """If the oldest unanswered line has waited longer than answer_timeout (and the reader
-        has drained the link since): HalTimeout where the device answers no status query
-        either; where it does and is moving, the line waits for room in the planner and gets
-        one more answer_timeout; a stopped device that takes no lines is soft-reset and the
-        fault raised."""
-        timeout = self.config.serial.answer_timeout
-        with self._cond:
-            if not self._pending:
-                return
-            since = self._pending[0][1]
-            message = self._no_answer_message()
-            if not self._overdue(since + timeout, message):
-                return
-        try:
-            status = self._poll(min(_STOP_POLL * 2, timeout))
-        except HalTimeout:
-            raise HalTimeout(message) from None
-        if status.state in ("Jog", "Run", "Hold"):
-            if time.monotonic() < since + 2 * timeout:
-                return
-            raise HalTimeout(f"{message}, while the device is in {status.state}")
-        if self._deafened():
-            self._raise_fault()
-
-    def _wait_answered(self, timeout: float) -> None:
-        self._wait(lambda: not self._pending, timeout, self._no_answer_message())
-
-    def _poll(self, timeout: float | None = None, *, faults: bool = True) -> protocol.Status:
-        """A fresh status report (``?``), or HalTimeout after ``timeout`` (answer_timeout)."""
-        asked = time.monotonic()
-        self._write(protocol.STATUS_QUERY)
-        timeout = self.config.serial.answer_timeout if timeout is None else timeout
-        self._wait(lambda: self._status_time >= asked, timeout,
-                   f"no status report from the gantry on {self.port} within {timeout:g} s",
-                   faults=faults)  # fmt: skip
-        return self._status
+            self.link.write(protocol.FEED_HOLD if run else protocol.JOG_CANCEL)
 
     def _measured(self, max_age: float = STATUS_MAX_AGE) -> np.ndarray:
         """(3,) measured machine X, Y, A, from a status report at most ``max_age`` s old."""
-        status = self._status
-        if status is None or time.monotonic() - self._status_time > max_age:
-            status = self._poll()
+        status = self.link.status
+        if status is None or time.monotonic() - self.link.status_time > max_age:
+            status = self.link.poll()
         mpos = status.mpos
         return np.array([mpos[0], mpos[1], mpos[self._pan_index]])
 
@@ -716,12 +387,12 @@ class GantryBackend(Backend):
                 )
             if not settling:
                 continue
-            if self._motion_watch.in_step or self._fault is not None or self._resetting:
+            if self._motion_watch.in_step or self.link.fault is not None or self.link.resetting:
                 settling = False  # the step (or the fault's handling) stops the head itself
                 continue
-            with self._cond:
-                status, fresh = self._status, self._status_time > last_poll
-                done = fresh and status.state in ("Idle", "Alarm") and not self._pending
+            with self.link.cond:
+                status, fresh = self.link.status, self.link.status_time > last_poll
+                done = fresh and status.state in ("Idle", "Alarm") and not self.link.pending
             if done:
                 settling = False
             elif fresh and status.state in ("Jog", "Run"):
@@ -729,7 +400,7 @@ class GantryBackend(Backend):
             if time.monotonic() - last_poll >= _SETTLE_POLL:
                 last_poll = time.monotonic()
                 with contextlib.suppress(HalFault):
-                    self._write(protocol.STATUS_QUERY)
+                    self.link.write(protocol.STATUS_QUERY)
 
     def _stop_and_wait(self) -> None:
         """Stop the motion and wait until the device reports it stopped (Idle, Alarm or
@@ -755,13 +426,13 @@ class GantryBackend(Backend):
             self._cancel()
             status = None
             with contextlib.suppress(HalTimeout):
-                status = self._poll(_STOP_POLL, faults=False)
+                status = self.link.poll(_STOP_POLL, faults=False)
             now = time.monotonic()
             state = "unknown (no status report could be read)"
             if status is None:
                 # Silent since we began to ask, not merely garbled (or not asked for a while).
-                quiet = now - max(self._last_line, started) >= self.config.serial.answer_timeout
-                if self._critical or quiet:
+                quiet = now - max(self.link.last_line, started) >= self.config.serial.answer_timeout
+                if self.link.critical or quiet:
                     self._reset_to_stop("it sends nothing, not even a status report")
                     return
             else:
@@ -769,25 +440,25 @@ class GantryBackend(Backend):
                 if status.substate is not None:
                     state = f"{status.state}:{status.substate}"
                 if state in ("Idle", "Alarm", "Hold:0"):
-                    if self._pending and self._deafened():
+                    if self.link.pending and self.link.deafened():
                         return  # soft-reset, and the fault recorded
-                    if self._pending:
+                    if self.link.pending:
                         continue  # their answers come; a jog they start is cancelled in turn
                     if state == "Hold:0":
                         self._reset_to_stop("a held cycle is flushed so (stopped: no alarm)")
                     return
                 if state == "Run":  # a jog cancel does nothing to a cycle
-                    self._write(protocol.FEED_HOLD)
+                    self.link.write(protocol.FEED_HOLD)
             if now > deadline:
                 escalations += 1
                 deadline = now + patience
                 if escalations == 1:
-                    self._write(protocol.FEED_HOLD)
+                    self.link.write(protocol.FEED_HOLD)
                 else:
                     self._reset_to_stop(
                         f"it did not stop (state {state}) after a jog cancel and a feed hold"
                     )
-                    self._fail(
+                    self.link.fail(
                         HalFault(
                             f"the gantry on {self.port} did not report stopping (state {state}) "
                             "after a jog cancel and a feed hold; it was soft-reset, which stops "
@@ -798,7 +469,7 @@ class GantryBackend(Backend):
 
     def _reset_to_stop(self, why: str) -> None:
         """Soft-reset the device to stop it; HalTimeout if not even that gets an answer."""
-        if not self._soft_reset(why):
+        if not self.link.soft_reset(why):
             raise HalTimeout(
                 f"the gantry on {self.port} sent no banner within "
                 f"{self.config.serial.banner_timeout:g} s of a soft reset ({why}): it may still "
@@ -815,59 +486,6 @@ class GantryBackend(Backend):
             if found.get(110 + i, 0) > 0 and found.get(120 + i, 0) > 0
         ]
         return max(times) if times else _DEFAULT_STOP_TIME
-
-    def _soft_reset(self, why: str) -> bool:
-        """Soft-reset the device (0x18) and wait for its banner; whether it came. The reset
-        voids the device's RX buffer, its planner and every line in flight; it keeps the machine
-        position, and raises ALARM:3 only if the head was moving."""
-        log.warning("gantry on %s: soft reset: %s", self.port, why)
-        with self._cond:
-            banners = self._banners
-            self._resetting = True
-            self._pending.clear()
-            self._counter.reset()
-            self._cancel_sent = False
-        timeout = self.config.serial.banner_timeout / RESET_TRIES
-        for _ in range(RESET_TRIES):  # the byte, or the banner, may be lost on the way
-            try:
-                self._write(protocol.SOFT_RESET)
-                self._wait(lambda: self._banners > banners, timeout, "no banner", faults=False)
-                break
-            except HalTimeout:
-                continue
-            except HalFault:
-                break
-        if self._banners == banners:
-            with self._cond:
-                self._resetting = False
-            return False
-        # Let what follows the banner (the unlock message, startup blocks) come in.
-        deadline = time.monotonic() + self.config.serial.banner_timeout
-        while time.monotonic() - self._last_line < QUIET and time.monotonic() < deadline:
-            time.sleep(_POLL)
-        return True
-
-    def _deafened(self) -> bool:
-        """If the oldest line in flight has gone unanswered for ``answer_timeout`` while the
-        device is stopped and answers status queries, soft-reset it and record the fault;
-        whether it was."""
-        with self._cond:
-            if not self._pending:
-                return False
-            sent, since = self._pending[0]
-            message = self._no_answer_message()
-            if not self._overdue(since + self.config.serial.answer_timeout, message):
-                return False
-        reset = self._soft_reset(f"no answer to {sent.decode().strip()!r} while stopped")
-        error = HalFault(
-            f"{message}, though it answers status queries and is not moving: the line was lost on "
-            "the way, or the device stopped taking lines (GRBL 1.1 has been seen to after jog "
-            "cancels); it was soft-reset"
-            + ("" if reset else " but sent no banner after it")
-            + ": motion is stopped and the machine position kept"
-        )
-        self._fail(error)
-        return True
 
     # The HAL API.
     def _reset(self, poses: object, wall_heights: object, seeds: object) -> None:
@@ -910,10 +528,11 @@ class GantryBackend(Backend):
         seconds = max(xy / xy_feed, da / a_feed) * 60.0
         feed = math.hypot(xy, da) / seconds * 60.0 if seconds > 0 else xy_feed
         if xy > ARRIVED or da > ARRIVED:
-            self._send(protocol.jog_to(*target, feed=feed, pan_axis=self.config.mapping.pan_axis))
+            pan = self.config.mapping.pan_axis
+            self.link.send(protocol.jog_to(*target, feed=feed, pan_axis=pan))
             deadline = time.monotonic() + 2.0 * seconds + 2.0
             while np.abs(self._measured(max_age=0.0) - target).max() > ARRIVED or (
-                self._status.state != "Idle"
+                self.link.status.state != "Idle"
             ):
                 if time.monotonic() > deadline:
                     raise HalTimeout(
@@ -993,9 +612,9 @@ class GantryBackend(Backend):
             self._commanded, self._heading, self._motors, config=self.config, world=self.world
         )
         lines = jog_lines(self._target, targets, m.control_dt / m.jogs_per_step, self.config)
-        self._check_answers()
+        self.link.check_answers()
         for line in lines:
-            self._send(line)
+            self.link.send(line)
         if lines:
             self._motion_watch.sent()
         self._commanded, self._target = pose, targets[-1]
@@ -1016,11 +635,11 @@ class GantryBackend(Backend):
         moving = bool(np.any(self._motors != 0))
         while (left := deadline - time.monotonic()) > 0:
             self._raise_fault()
-            self._check_answers()
+            self.link.check_answers()
             if not polled and left <= _POLL_LEAD:
                 if moving:
                     self._lead_poll = time.monotonic()
-                self._write(protocol.STATUS_QUERY)
+                self.link.write(protocol.STATUS_QUERY)
                 polled = True
             time.sleep(min(left, _POLL))
         self._tick = deadline
@@ -1030,8 +649,8 @@ class GantryBackend(Backend):
     def _count_dry(self) -> None:
         """Count the last timestep's lead poll: whether the head had stopped before its end."""
         asked, self._lead_poll = self._lead_poll, None
-        status = self._status
-        if asked is None or status is None or self._status_time < asked:
+        status = self.link.status
+        if asked is None or status is None or self.link.status_time < asked:
             return
         self.lead_polls += 1
         if status.state == "Idle" or status.feed == 0:
@@ -1093,7 +712,7 @@ class GantryBackend(Backend):
 
     def _fault_now(self, error: HalError) -> HalError:
         """Record ``error`` as the backend's fault (stopping the motion) and return it."""
-        self._fail(error)
+        self.link.fail(error)
         return error
 
     def _check_link(self) -> None:
@@ -1101,7 +720,7 @@ class GantryBackend(Backend):
         device that merely does not answer in time is left to the error at hand."""
         self._raise_fault()
         with contextlib.suppress(HalTimeout):
-            self._poll()
+            self.link.poll()
 
     def _pose_now(self) -> np.ndarray:
         return self._arena_pose(self._measured())[None]
@@ -1122,14 +741,14 @@ class GantryBackend(Backend):
         try:
             self._stop_and_wait()
         except HalFault:
-            if not self._link_lost:
+            if not self.link.lost:
                 raise
         except HalTimeout as error:
-            if self._fault is None:
+            if self.link.fault is None:
                 raise
             # Over a link that broke the run, the stop may be unconfirmable: say both.
-            raise HalTimeout(f"{error}; this after the fault: {self._fault}") from error
-        if self._link_lost:
+            raise HalTimeout(f"{error}; this after the fault: {self.link.fault}") from error
+        if self.link.lost:
             log.error(
                 "gantry link lost: motion could not be stopped from here; the device stops "
                 "when its planner runs dry (at most one control timestep of jogs)"
@@ -1138,12 +757,10 @@ class GantryBackend(Backend):
 
     def _release(self) -> None:
         self._threads_stop.set()
-        for name in ("_watchdog", "_reader"):
-            thread = getattr(self, name, None)
-            if thread is not None and thread is not threading.current_thread():
-                thread.join(timeout=1.0)
-        if self._link is not None:
-            with contextlib.suppress(serial.SerialException, OSError):
-                self._link.close()
+        thread = self._watchdog
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=1.0)
+        if self.link is not None:
+            self.link.close()
         if self._grabber is not None and self._owns_grabber:
             self._grabber.close()

@@ -123,7 +123,7 @@ class Motion:
     watchdog: float = 0.15
     """Seconds without a step() after which the jog is cancelled; with the cancel's deceleration
     motion stops within 0.2 s."""
-    queue_ahead: float = 0.05
+    queue_ahead: float = 0.03
     """Seconds of the last timestep's motion still queued in the machine when step() returns:
     the next timestep's jogs arrive before it runs out, so that the planner does not plan a
     stop between timesteps. It must cover the read between steps (a camera frame) and the
