@@ -45,7 +45,7 @@ from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
 from hal.checks import checked_poses
 from hal.gantry import protocol
 from hal.gantry.calibration import Calibration, CalibrationError, photo_from_frame
-from hal.gantry.config import GantryConfig
+from hal.gantry.config import STOPPING_MARGIN, WATCHDOG_LIMIT, GantryConfig
 from hal.gantry.kinematics import touch, wrap_angle
 from hal.gantry.link import GrblLink
 from hal.gantry.motion import jog_lines, plan_step
@@ -247,6 +247,14 @@ class GantryBackend(Backend):
                 "the controller", key, axis, what, have, unit, need
             )  # fmt: skip
         settings = self.machine_settings
+        decel = self._top_speed_stop()
+        if decel > STOPPING_MARGIN:
+            log.warning(
+                "gantry: the head takes %.3f s to stop from the robot's top speed at the "
+                "machine's accelerations ($120..): the watchdog stops it %.2f s after the last "
+                "step's jogs, not within %g s", decel, self.config.motion.watchdog + decel,
+                WATCHDOG_LIMIT,
+            )  # fmt: skip
         for axis, key, (low, high) in (("X", 130, self.config.travel.x),
                                        ("Y", 131, self.config.travel.y)):  # fmt: skip
             if key in settings and high - low > settings[key] + 1e-6:
@@ -475,6 +483,15 @@ class GantryBackend(Backend):
                 f"{self.config.serial.banner_timeout:g} s of a soft reset ({why}): it may still "
                 "be moving, use its emergency stop"
             )
+
+    def _top_speed_stop(self) -> float:
+        """Seconds the head takes to stop from the robot's top speed and turn rate at the
+        machine's accelerations ($120..), where they are known."""
+        m, w, found = self.config.mapping, self.world, self.machine_settings
+        speeds = {0: w.top_speed * m.scale, 1: w.top_speed * m.scale,
+                  self._pan_index: math.degrees(2.0 * w.top_speed / w.wheel_base)}  # fmt: skip
+        times = [v / found[120 + i] for i, v in speeds.items() if found.get(120 + i, 0) > 0]
+        return max(times, default=0.0)
 
     def _stop_time(self) -> float:
         """Seconds the slowest axis takes to stop from its max rate at its acceleration, from

@@ -23,7 +23,9 @@ from model.tomlfile import load_toml
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
-#: The watchdog must stop motion within this of the last command (the issue's bound), seconds.
+#: The watchdog stops the motion within this of the end of the last step's sends, seconds, on a
+#: machine that keeps up and decelerates from the robot's top speed within STOPPING_MARGIN (the
+#: backend warns at connect where its $120.. make that longer: tests/stop_timing.py measures it).
 WATCHDOG_LIMIT = 0.2
 #: Time left after the watchdog fires for the jog cancel to arrive and the head to decelerate.
 STOPPING_MARGIN = 0.05
@@ -121,8 +123,10 @@ class Motion:
     jogs_per_step: int = 4
     """Incremental jogs one control timestep is cut into (each control_dt / jogs_per_step)."""
     watchdog: float = 0.15
-    """Seconds without a step() after which the jog is cancelled; with the cancel's deceleration
-    motion stops within 0.2 s."""
+    """Seconds without a new step's jogs after the last ones were sent, after which the jog is
+    cancelled; with the cancel's deceleration, motion stops within WATCHDOG_LIMIT (0.2 s) of
+    those sends on a machine that keeps up. On one that lags, jog lines still in the device run
+    after the cancel (GRBL 1.1) and are cancelled in turn, later."""
     queue_ahead: float = 0.03
     """Seconds of the last timestep's motion still queued in the machine when step() returns:
     the next timestep's jogs arrive before it runs out, so that the planner does not plan a
@@ -250,7 +254,7 @@ def _check(c: GantryConfig) -> None:
     if not 0 < mo.watchdog <= WATCHDOG_LIMIT - STOPPING_MARGIN:
         problems.append(
             f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so "
-            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last command, got "
+            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last step's jogs, got "
             f"{mo.watchdog}"
         )
     if not 0 <= mo.queue_ahead < mo.control_dt:
