@@ -240,8 +240,8 @@ def _transfer(args: argparse.Namespace) -> int:
     out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
     wall_height = None
     if args.backend == "gantry":
-        from hal.gantry import GantryBackend
-        from hal.gantry_config import GantryConfig
+        from hal.gantry.backend import GantryBackend
+        from hal.gantry.config import GantryConfig
 
         missing = [f"--{k}" for k in ("port", "camera", "calibration") if not getattr(args, k)]
         if missing:
@@ -282,6 +282,11 @@ def _transfer(args: argparse.Namespace) -> int:
         stats = made.details
         print(f"control timesteps that ran late: {stats['overruns']}; "
               f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
+        lag = stats.get("pose_lag")
+        if lag:
+            print(f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
+                  f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
+                  f"{stats['dry_polls']} of {stats['lead_polls']} polls")  # fmt: skip
         if stats["overruns"] or stats["watchdog_trips"]:
             print(
                 "warning: the gantry did not keep the control rate (late timesteps or watchdog "
@@ -302,11 +307,13 @@ def _transfer(args: argparse.Namespace) -> int:
 
 
 _FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "alarm_after",
-               "vanish_after", "camera_freeze_after", "camera_die_after")  # fmt: skip
+               "vanish_after", "deaf_on_repeated_cancel", "camera_freeze_after",
+               "camera_die_after")  # fmt: skip
 
 
 def _faults(items: list[str]) -> dict[str, float]:
-    """The --fault options as numbers, checked (``hal.emulator.Faults.check`` for the link's)."""
+    """The --fault options as numbers, checked (``Faults.check`` in hal/emulator/machine.py for
+    the link's)."""
     faults = {}
     for item in items:
         key, _, value = item.partition("=")
@@ -326,15 +333,17 @@ def _interrupt(*_: object) -> None:
 
 
 def _emulate_gantry(args: argparse.Namespace) -> int:
+    import dataclasses
     import json
     import signal
     import time
 
-    from hal.emulated_camera import EmulatedCamera
-    from hal.emulator import Faults, GrblEmulator, MachineSettings
-    from hal.gantry_config import GantryConfig
+    from hal.emulator.camera import EmulatedCamera
+    from hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
+    from hal.emulator.pty import GrblEmulator
+    from hal.gantry.calibration import Calibration
+    from hal.gantry.config import GantryConfig
     from model.atomic import write_text
-    from model.rig import Calibration
 
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
     faults = _faults(args.fault)
@@ -342,10 +351,14 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     for key in ints & set(faults):
         if faults[key] != int(faults[key]):
             raise ValueError(f"--fault {key} needs a whole number, got {faults[key]:g}")
+    if faults.get("deaf_on_repeated_cancel", 0.0) not in (0.0, 1.0):
+        raise ValueError("--fault deaf_on_repeated_cancel is 0 or 1, got "
+                         f"{faults['deaf_on_repeated_cancel']:g}")  # fmt: skip
     for key in ("camera_freeze_after", "camera_die_after"):
         if faults.get(key, 0.0) < 0:
             raise ValueError(f"--fault {key} must be >= 0 seconds, got {faults[key]:g}")
-    serial_faults = Faults(**{k: int(v) if k in ints else v for k, v in faults.items()
+    kinds = {**dict.fromkeys(ints, int), "deaf_on_repeated_cancel": bool}
+    serial_faults = Faults(**{k: kinds.get(k, float)(v) for k, v in faults.items()
                               if not k.startswith("camera_")})  # fmt: skip
     serial_faults.check()
     t = config.travel
@@ -355,11 +368,22 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
             f"travel x {list(t.x)}, y {list(t.y)}: give it a config whose X and Y travel start at "
             "0 or above"
         )
+    pan = config.mapping.pan_axis
+    if pan != PAN_AXIS[args.axes]:
+        raise ValueError(
+            f"--axes {args.axes} turns the camera's pan with {PAN_AXIS[args.axes]}, but "
+            f"{args.config or 'the default gantry config'} puts it on {pan}: give it a config with "
+            f'pan_axis = "{PAN_AXIS[args.axes]}" under [mapping]'
+            + (" (configs/gantry_xyz.toml)" if args.axes == "XYZ" else "")
+        )
     origin = config.mapping.origin
-    settings = MachineSettings(
-        max_travel=(t.x[1], t.y[1], 100.0, 1e9), start=(origin[0], origin[1], 0.0, 0.0),
+    defaults = MachineSettings(axes=args.axes)
+    settings = dataclasses.replace(
+        defaults,
+        max_travel=(t.x[1], t.y[1], *defaults.max_travel[2:]),
+        start=(origin[0], origin[1], *defaults.start[2:]),
         rx_buffer=config.serial.rx_buffer,
-    )  # fmt: skip
+    )
     calibration = Calibration.emulated(tile=args.tile)
     out = Path(args.out)
     calibration_path = calibration.save(out / "camera.toml")
@@ -382,7 +406,8 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
         write_text(out / "emulator.json", json.dumps(
             {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)},
             indent=2) + "\n")  # fmt: skip
-        print(f"GRBL 1.1 emulator on {emu.port} (any baud; soft limits, alarms, jogs)")
+        firmware = "GRBL 1.1h" if args.axes == "XYZ" else "grblHAL-like 4-axis GRBL"
+        print(f"{firmware} emulator on {emu.port} (axes {args.axes}, any baud)")
         print(f"camera:      {camera.url} ({calibration.width} x {calibration.height}, "
               f"{args.fps:g} fps)")  # fmt: skip
         print(f"calibration: {calibration_path}")
@@ -477,7 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
     move.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
     move.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
     move.add_argument("--camera", help="camera: a device index, a video file or a URL")
-    move.add_argument("--calibration", help="the camera's calibration TOML (model/rig.py)")
+    move.add_argument(
+        "--calibration", help="the camera's calibration TOML (hal/gantry/calibration.py)"
+    )
     move.add_argument("--gantry-config", help="gantry TOML (default: configs/gantry.toml values)")
     move.add_argument(
         "--start", help="start pose x,y,heading (default: a near-wall pose drawn from --seed)"
@@ -509,6 +536,11 @@ def build_parser() -> argparse.ArgumentParser:
     emulate.add_argument(
         "--start-alarmed", action="store_true", help="power up locked, as with homing enabled"
     )
+    emulate.add_argument(
+        "--axes", choices=("XYZ", "XYZA"), default="XYZA",
+        help="XYZA (default): a grblHAL with the pan on A; XYZ: a classic 3-axis GRBL 1.1h "
+        "with the pan on Z (needs a config with pan_axis = \"Z\": configs/gantry_xyz.toml)",
+    )  # fmt: skip
     emulate.add_argument(
         "--fault", action="append", default=[], metavar="KEY=VALUE",
         help=f"inject a fault; KEY one of {', '.join(_FAULT_KEYS)}",

@@ -12,14 +12,30 @@ import pytest
 import serial
 
 from hal.api import HalError, HalFault, HalTimeout
-from hal.emulator import MachineSettings
-from hal.framegrab import FrameGrabber
-from hal.gantry import GantryBackend
-from hal.gantry_config import SerialSettings
-from hal.grbl import ALARMS, ERRORS, JOG_CANCEL, alarm_meaning, error_meaning
-from model.rig import Calibration
-from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_for, wait_stopped
-from tests.hal_conformance import BackendConformance
+from hal.conformance import BackendConformance
+from hal.emulator.machine import Faults, MachineSettings
+from hal.gantry.backend import GantryBackend
+from hal.gantry.calibration import Calibration
+from hal.gantry.config import SerialSettings
+from hal.gantry.framegrab import FrameGrabber
+from hal.gantry.protocol import (
+    ALARMS,
+    ERRORS,
+    JOG_CANCEL,
+    SOFT_RESET,
+    STATUS_QUERY,
+    alarm_meaning,
+    error_meaning,
+)
+from tests.gantry_rig import (
+    CENTRE,
+    CONFIG,
+    connect,
+    emulated_gantry,
+    wait_at_rest,
+    wait_for,
+    wait_stopped,
+)
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +96,27 @@ def test_a_lost_position_is_never_just_unlocked():
         with pytest.raises(HalFault, match=r"ALARM:3.*position is lost"):
             connect(emulator, camera, config=_config(on_alarm_at_start="unlock"))
         assert "$X" not in emulator.lines
+
+
+def test_a_reconnect_after_an_earlier_alarm_3_needs_homing_or_an_explicit_unlock(caplog):
+    """An earlier session reset the device while it moved (ALARM:3); GRBL does not repeat the
+    cause after a reset, so the next connection sees only a lock of unknown cause: refused as
+    needing homing by default, unlocked only when asked, with a warning."""
+    with emulated_gantry() as (emulator, camera):
+        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link.write(b"$J=G91 X100 F1000\n")
+        time.sleep(0.2)
+        link.write(SOFT_RESET)  # the earlier session's reset: ALARM:3
+        assert wait_for(lambda: emulator.state == "Alarm", 2.0)
+        time.sleep(0.6)  # the alarm's report and the banner go to the earlier session
+        link.close()
+        with pytest.raises(HalFault, match=r"no ALARM line.*position is unknown.*needs homing"):
+            connect(emulator, camera)
+        assert "$X" not in emulator.lines
+        with connect(emulator, camera, config=_config(on_alarm_at_start="unlock")):
+            assert "$X" in emulator.lines
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any("unknown cause: the machine position is unknown" in w for w in warnings), warnings
 
 
 def test_a_port_without_a_grbl_device_times_out_with_a_clear_error():
@@ -155,7 +192,7 @@ def test_the_watchdog_stops_a_lagging_machine_long_before_its_queue_runs_dry():
             robot.step()
         queued_x = robot._target[0]  # where the queued jogs end
         assert emulator.moving  # it still had queued motion when the steps stopped
-        assert wait_stopped(emulator, 5.0)
+        assert wait_at_rest(emulator, 5.0)
         assert robot.watchdog_trips >= 1
         assert wait_for(lambda: any(b == JOG_CANCEL and t > began for t, b in emulator.realtime), 5)
         cancels = [t for t, b in emulator.realtime if b == JOG_CANCEL and t > began]
@@ -168,6 +205,26 @@ def test_the_watchdog_stops_a_lagging_machine_long_before_its_queue_runs_dry():
         robot.drive(np.zeros((1, 2)))
         robot.step()
         np.testing.assert_allclose(robot._commanded, stopped, atol=0.01)
+
+
+def test_a_stop_sends_one_jog_cancel_however_long_the_head_takes_to_stop():
+    """GRBL 1.1 must not get a jog cancel while one is still stopping the head (a second one
+    has left a real device deaf to lines): a machine that takes half a second to decelerate
+    gets one cancel from the watchdog and close() together, and no other stop byte."""
+    sluggish = MachineSettings(start=CENTRE, acceleration=(90.0, 90.0, 200.0, 30000.0))
+    with emulated_gantry(settings=sluggish) as (emulator, camera):
+        robot = connect(emulator, camera)
+        try:
+            robot.reset(np.array([[0.0, 0.0, 0.0]]))
+            robot.drive(np.ones((1, 2)))
+            for _ in range(8):
+                robot.step()
+            last_step = time.monotonic()
+        finally:
+            robot.close()
+        assert not emulator.moving
+        stops = [b for t, b in emulator.realtime if t > last_step and b != STATUS_QUERY]
+        assert stops == [JOG_CANCEL]
 
 
 def test_ctrl_c_in_a_step_stops_the_motion_at_once(rig):
@@ -211,6 +268,24 @@ def test_a_device_error_stops_motion_and_names_the_error(rig):
             robot.read()
 
 
+def test_jogs_refused_with_error_8_in_two_timesteps_running_are_a_fault():
+    """A jog refused with error:8 once (GRBL ran the one before as a cycle) is skipped and the
+    next step carries on; refused step after step, it is a fault that names the code."""
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.faults.error = 8
+        try:
+            with pytest.raises(HalFault, match=r"refused jogs with error:8 .* two timesteps"):
+                for _ in range(6):
+                    robot.step()
+        finally:
+            emulator.faults.error = None
+        assert robot.refused_jogs >= 2
+        assert wait_stopped(emulator, 2.0)
+
+
 def test_a_device_that_resets_itself_is_a_fault():
     with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
@@ -239,10 +314,24 @@ def test_a_status_report_without_the_machine_position_is_a_clear_fault(rig, repo
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
         robot.step()
-        robot._on_line(report + b"\r\n")  # as the reader thread would take it in
+        robot.link.take_line(report + b"\r\n")  # as the reader thread would take it in
         with pytest.raises(HalFault, match=r"garbled status report .* no machine position of 4"):
             robot.pose()
         assert wait_stopped(emulator, 2.0)
+
+
+def test_a_reset_right_after_steps_is_not_cancelled_by_the_watchdog(rig):
+    """The watchdog guards the steps' motion: a reset's move, begun within its limit of the last
+    step and taking longer, must still reach the start pose."""
+    with connect(*rig) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        for _ in range(3):
+            robot.step()
+        far = np.array([[-12.0, 8.0, -2.0]])  # about 70 mm: over a second at the move feed
+        robot.reset(far)
+        np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
+        assert robot.watchdog_trips == 0
 
 
 def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
@@ -254,6 +343,112 @@ def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
         robot.reset(far)
         np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
         assert not emulator.moving
+
+
+XYZ_CONFIG = dataclasses.replace(CONFIG, mapping=dataclasses.replace(CONFIG.mapping, pan_axis="Z"))
+
+
+def test_a_3_axis_grbl_turns_the_pan_with_z():
+    """Classic GRBL 1.1h has X, Y and Z only (an A word is error:20): with pan_axis = "Z" the
+    head follows the commanded arc and the pan turns on Z."""
+    three = MachineSettings(axes="XYZ", start=(200.0, 200.0, 0.0))
+    with emulated_gantry(settings=three, config=XYZ_CONFIG) as (emulator, camera):
+        with connect(emulator, camera, config=XYZ_CONFIG) as robot:
+            robot.reset(np.array([[0.0, 0.0, 0.5]]))
+            robot.drive(np.array([[0.3, 0.6]]))  # an arc: the heading turns
+            for _ in range(10):
+                robot.step()
+            assert wait_stopped(emulator, 2.0)
+            np.testing.assert_allclose(robot.pose()[0], robot._commanded, atol=0.02)
+        assert robot._commanded[2] > 0.6
+        jogs = [line for line in emulator.lines if line.startswith("$J=G91")]
+        assert jogs and all("Z" in line and "A" not in line for line in jogs)
+
+
+def test_a_pan_on_an_axis_the_device_does_not_have_is_refused_saying_what_to_set():
+    three = MachineSettings(axes="XYZ", start=(200.0, 200.0, 0.0))
+    with emulated_gantry(settings=three, config=XYZ_CONFIG) as (emulator, camera):
+        with pytest.raises(HalFault, match=r'reports 3 axes \(X, Y, Z\).*pan_axis = "Z"'):
+            connect(emulator, camera)  # the default config: the pan on A
+        assert not any(line.startswith("$J") for line in emulator.lines)  # nothing moved
+
+
+def test_the_rx_buffer_is_learnt_from_the_device():
+    """$I says the device's RX buffer is 64 bytes while the config says 128: character counting
+    uses the device's, so nothing it is sent overflows."""
+    small = MachineSettings(start=CENTRE, rx_buffer=64)
+    with emulated_gantry(settings=small) as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.array([[1.0, -0.5]]))
+        for _ in range(10):
+            robot.step()
+        assert emulator.overflows == 0
+        np.testing.assert_allclose(robot.pose()[0], robot._commanded, atol=0.5)
+
+
+def test_after_a_limit_alarm_close_returns_promptly_with_a_soft_reset():
+    """After ALARM:1 GRBL answers nothing, not even a status query, until a soft reset: close()
+    resets it, returns and releases the backend; the device stays locked in Alarm."""
+    with emulated_gantry() as (emulator, camera):
+        robot = connect(emulator, camera)
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        emulator.alarm(1)
+        with pytest.raises(HalFault, match=r"ALARM:1 \(hard limit"):
+            for _ in range(20):
+                robot.step()
+        began = time.monotonic()
+        robot.close()
+        took = time.monotonic() - began
+        assert robot.closed
+        assert any(b == SOFT_RESET for t, b in emulator.realtime if t >= began)
+        assert emulator.state == "Alarm"  # never unlocked behind the user's back
+        # Promptly: within the waits the config allows, not after a stop that cannot come.
+        limit = CONFIG.serial.answer_timeout + CONFIG.serial.banner_timeout
+        assert took < limit, took
+
+
+def test_a_device_that_takes_no_more_lines_is_soft_reset_and_named():
+    """A GRBL that answers status queries but no lines (a real 1.1h was seen so after repeated
+    jog cancels; the emulator's deaf_on_repeated_cancel fault) is found out within the answer
+    timeout, soft-reset and reported as what it is."""
+    deafening = Faults(deaf_on_repeated_cancel=True)
+    with (
+        emulated_gantry(faults=deafening) as (emulator, camera),
+        connect(emulator, camera) as robot,
+    ):
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        robot.step()
+        robot.link.write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
+        robot.link.write(JOG_CANCEL)
+        assert wait_for(lambda: emulator.machine.deaf, 2.0)
+        with pytest.raises(HalFault, match=r"answers status queries and is not moving.*soft-reset"):
+            for _ in range(30):
+                robot.step()
+        assert not emulator.machine.deaf  # the reset cleared it
+        assert wait_stopped(emulator, 1.0)
+
+
+def test_one_cancel_per_stop_keeps_a_deafening_device_answering():
+    """The same fault never strikes from the backend's own stops: steps, pauses that let the
+    watchdog stop the head, a reset's stop and close()."""
+    deafening = Faults(deaf_on_repeated_cancel=True)
+    sluggish = MachineSettings(start=CENTRE, acceleration=(150.0, 150.0, 200.0, 30000.0))
+    with emulated_gantry(settings=sluggish, faults=deafening) as (emulator, camera):
+        with connect(emulator, camera) as robot:
+            for start in ([0.0, 0.0, 0.0], [2.0, -1.0, 1.0]):
+                robot.reset(np.array([start]))
+                robot.drive(np.array([[1.0, 0.7]]))
+                for _ in range(6):
+                    robot.step()
+                time.sleep(0.4)  # the watchdog stops the head
+                assert robot.watchdog_trips >= 1
+                for _ in range(3):
+                    robot.step()
+            assert not emulator.machine.deaf
+        assert not emulator.machine.deaf
 
 
 def test_the_wall_keeps_the_head_in_the_arena(rig):
@@ -386,14 +581,20 @@ def test_the_frame_grabber_on_the_emulated_camera_never_repeats_and_recovers(rig
 
 
 def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
-    """The device's $110.. rates and $130.. travel are read at connect and checked against
-    the configuration."""
+    """The device's $110.. rates, $120.. accelerations and $130.. travel are read at connect and
+    checked against the configuration and what the controller needs."""
     slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
+                           acceleration=(300.0, 1500.0, 200.0, 30000.0),
                            max_travel=(300.0, 400.0, 100.0, 1e9))  # fmt: skip
     with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
         assert robot.machine_settings[110] == 1800.0
     warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert any("$110 (X max rate) is 1800 mm/min but the robot's top speed needs 2700" in w
+    assert any("$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w
+               for w in warnings), warnings  # fmt: skip
+    # 45 mm/s at 300 mm/s^2: 0.15 s to stop, after the watchdog's 0.15 s.
+    assert any("takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w
+               for w in warnings), warnings  # fmt: skip
+    assert any("$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w
                for w in warnings), warnings  # fmt: skip
     assert any("travel.x spans 400 mm but the machine's $130 max travel is 300" in w
                for w in warnings), warnings  # fmt: skip

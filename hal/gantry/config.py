@@ -3,8 +3,10 @@ own soft limits, and the motion settings. Read from a TOML file (``configs/gantr
 key is checked, with errors naming the key and what was expected.
 
 The mapping: machine X = origin_x + sign_x * scale * x, Y = origin_y + sign_y * scale * y (mm),
-and the pan axis A = pan_offset + pan_sign * heading (degrees, heading unwrapped so that A turns
-continuously).
+and the pan axis (``mapping.pan_axis``: A by default; B, C, or Z on a 3-axis GRBL 1.1 whose Z
+drives the pan as a rotary axis) = pan_offset + pan_sign * heading (degrees, heading unwrapped so
+that it turns continuously). Everything else calls the pan "A" for short: ``travel.a``, the
+third machine coordinate of a target.
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ import os
 
 import numpy as np
 
+from hal.gantry.protocol import MACHINE_AXES, PAN_AXES
 from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 from model.tomlfile import load_toml
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
-#: The watchdog must stop motion within this of the last command (the issue's bound), seconds.
+#: The watchdog stops the motion within this of the end of the last step's sends, seconds, on a
+#: machine that keeps up and decelerates from the robot's top speed within STOPPING_MARGIN (the
+#: backend warns at connect where its $120.. make that longer: tests/stop_timing.py measures it).
 WATCHDOG_LIMIT = 0.2
 #: Time left after the watchdog fires for the jog cancel to arrive and the head to decelerate.
 STOPPING_MARGIN = 0.05
@@ -54,10 +59,18 @@ class Mapping:
     """Machine X, Y (mm) of the arena's centre."""
     signs: tuple[int, int] = (1, 1)
     """Machine X and Y direction (+1 or -1) of the arena's +x and +y."""
+    pan_axis: str = "A"
+    """The machine axis that turns the camera: "A" (the default), "B" or "C" on a grblHAL with
+    rotary axes, or "Z" on a 3-axis GRBL 1.1 whose Z drives the pan, in degrees."""
     pan_sign: int = 1
     """Direction of A (+1 or -1) for a counter-clockwise turn of the heading."""
     pan_offset: float = 0.0
     """A (degrees) at heading 0."""
+
+    @property
+    def pan_index(self) -> int:
+        """Where the pan axis is among the positions of a status report (X, Y, Z, A, B, C)."""
+        return MACHINE_AXES.index(self.pan_axis)
 
     def to_machine(self, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """(..., 3) machine X, Y (mm) and A (degrees) of arena positions (..., 2) and unwrapped
@@ -110,8 +123,15 @@ class Motion:
     jogs_per_step: int = 4
     """Incremental jogs one control timestep is cut into (each control_dt / jogs_per_step)."""
     watchdog: float = 0.15
-    """Seconds without a step() after which the jog is cancelled; with the cancel's deceleration
-    motion stops within 0.2 s."""
+    """Seconds without a new step's jogs after the last ones were sent, after which the jog is
+    cancelled; with the cancel's deceleration, motion stops within WATCHDOG_LIMIT (0.2 s) of
+    those sends on a machine that keeps up. On one that lags, jog lines still in the device run
+    after the cancel (GRBL 1.1) and are cancelled in turn, later."""
+    queue_ahead: float = 0.03
+    """Seconds of the last timestep's motion still queued in the machine when step() returns:
+    the next timestep's jogs arrive before it runs out, so that the planner does not plan a
+    stop between timesteps. It must cover the read between steps (a camera frame) and the
+    machine's deceleration; the measured pose lags the commanded one by about this much."""
     move_feed: float = 3000.0
     """Feed of the moves reset() makes to a start pose, mm/min."""
     pan_feed: float = 20000.0
@@ -216,6 +236,8 @@ def _check(c: GantryConfig) -> None:
             f"serial.on_alarm_at_start must be one of {list(STARTUP_ACTIONS)}, got "
             f"{s.on_alarm_at_start!r}"
         )
+    if m.pan_axis not in PAN_AXES:
+        problems.append(f"mapping.pan_axis must be one of {list(PAN_AXES)}, got {m.pan_axis!r}")
     if m.scale <= 0:
         problems.append(f"mapping.scale must be > 0 mm per arena unit, got {m.scale}")
     for key, values in (("signs", m.signs), ("pan_sign", (m.pan_sign,))):
@@ -232,8 +254,13 @@ def _check(c: GantryConfig) -> None:
     if not 0 < mo.watchdog <= WATCHDOG_LIMIT - STOPPING_MARGIN:
         problems.append(
             f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so "
-            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last command, got "
+            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last step's jogs, got "
             f"{mo.watchdog}"
+        )
+    if not 0 <= mo.queue_ahead < mo.control_dt:
+        problems.append(
+            f"motion.queue_ahead must be in [0, control_dt = {mo.control_dt:g}) seconds, got "
+            f"{mo.queue_ahead}"
         )
     for key in ("move_feed", "pan_feed"):
         if getattr(mo, key) <= 0:
