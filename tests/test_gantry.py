@@ -373,6 +373,14 @@ def test_a_pan_on_an_axis_the_device_does_not_have_is_refused_saying_what_to_set
         assert not any(line.startswith("$J") for line in emulator.lines)  # nothing moved
 
 
+def test_a_planner_too_small_for_a_timestep_queued_ahead_is_reported(caplog):
+    small = MachineSettings(start=CENTRE, planner_blocks=6)
+    with emulated_gantry(settings=small) as (emulator, camera), connect(emulator, camera) as robot:
+        assert robot.planner_blocks == 6
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert any("the planner holds 6 blocks ($I)" in w and "needs 8" in w for w in warnings)
+
+
 def test_the_rx_buffer_is_learnt_from_the_device():
     """$I says the device's RX buffer is 64 bytes while the config says 128: character counting
     uses the device's, so nothing it is sent overflows."""

@@ -247,6 +247,13 @@ class GantryBackend(Backend):
                 "the controller", key, axis, what, have, unit, need
             )  # fmt: skip
         settings = self.machine_settings
+        blocks, jogs = self.planner_blocks, self.config.motion.jogs_per_step
+        if blocks is not None and blocks < 2 * jogs:
+            log.warning(
+                "gantry: the planner holds %d blocks ($I) but a timestep queued ahead of the one "
+                "running needs %d (twice motion.jogs_per_step = %d): jogs will wait for room and "
+                "the head lag", blocks, 2 * jogs, jogs
+            )  # fmt: skip
         decel = self._top_speed_stop()
         if decel > STOPPING_MARGIN:
             log.warning(
