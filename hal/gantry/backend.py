@@ -226,7 +226,9 @@ class GantryBackend(Backend):
         if count == 3:
             hint = (
                 'for a 3-axis GRBL 1.1 whose Z drives the pan, set pan_axis = "Z" under '
-                '[mapping] in the gantry config (README: "A 3-axis GRBL 1.1")'
+                "[mapping] in the gantry config (configs/gantry_xyz.toml is the default one so "
+                "changed: sagabot transfer --gantry-config configs/gantry_xyz.toml; README: "
+                '"A 3-axis GRBL 1.1")'
             )
         else:
             hint = f"set pan_axis under [mapping] to one of {[a for a in have if a in 'ZABC']}"
