@@ -54,6 +54,7 @@ from collections.abc import Callable
 
 from hal.gantry.protocol import (
     ALARMS,
+    CRITICAL_ALARMS,
     CYCLE_START,
     ERRORS,
     FEED_HOLD,
@@ -80,8 +81,6 @@ GRBL_BUILD = "20190825"
 GRBLHAL_BUILD = "20240222"
 #: Characters a line may have (LINE_BUFFER_SIZE - 1); a longer one is error:11.
 LINE_LENGTH = 79
-#: Alarms after which GRBL answers nothing until a soft reset: hard and soft limit.
-CRITICAL_ALARMS = frozenset({1, 2})
 #: Alarms GRBL raises through a reset of its own (reset while moving, homing failures): the
 #: banner and the unlock message follow.
 RESET_ALARMS = frozenset({3, 6, 7, 8, 9, 10})
@@ -324,6 +323,17 @@ def _error(code: int) -> _Parsed:
 def _lround(value: float) -> int:
     """C's lround: halves away from zero, as GRBL rounds a target to steps."""
     return int(math.copysign(math.floor(abs(value) + 0.5), value))
+
+
+def _take_value(values: dict[str, float], letter: str, value: float) -> int | None:
+    """Put a value word (an axis, F, N, P, T...) into ``values``; the error code 1.1h gives
+    where it is refused (error:25 a word twice, error:4 a negative F, N, P or T)."""
+    if letter in values:
+        return 25
+    if letter in "FNPT" and value < 0:
+        return 4
+    values[letter] = value
+    return None
 
 
 def _words(text: str) -> list[tuple[str, float]] | int:
@@ -938,11 +948,8 @@ class GrblMachine:
                     return _error(20)
                 not_jog = True
             elif letter in self.axes or letter in _VALUE_LETTERS:
-                if letter in values:
-                    return _error(25)
-                if letter in "FNPT" and value < 0:
-                    return _error(4)
-                values[letter] = value
+                if refused := _take_value(values, letter, value):
+                    return _error(refused)
             else:
                 return _error(20)  # a letter 1.1h does not know (A on a 3-axis GRBL)
         if "F" not in values:
@@ -992,11 +999,8 @@ class GrblMachine:
                 if value != int(value) or int(value) not in _M_KNOWN:
                     return _error(20)
             elif letter in self.axes or letter in _VALUE_LETTERS:
-                if letter in values:
-                    return _error(25)
-                if letter in "FNPT" and value < 0:
-                    return _error(4)
-                values[letter] = value
+                if refused := _take_value(values, letter, value):
+                    return _error(refused)
             else:
                 return _error(20)
         if set(values) & set("IJKLPR"):

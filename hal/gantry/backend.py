@@ -135,8 +135,8 @@ class GantryBackend(Backend):
         self.lead_polls = 0
         #: Jogs the device refused (error:8) because it ran the one before as a cycle (Run).
         self.refused_jogs = 0
-        self._refused = False  # in the last step
-        self._refused_before = False  # and in the one before it
+        self._refused = False  # in the step under way
+        self._refused_steps = 0  # steps running with a refused jog, up to the last one
         self.dry_polls = 0
         self._lead_poll: float | None = None
         # The distance (arena units) between the measured and the commanded position at each
@@ -609,19 +609,16 @@ class GantryBackend(Backend):
     def _advance(self) -> None:
         m = self.config.motion
         self._motion_watch.begin()  # commanding: waits for a stop the watchdog is making
-        if self._refused:
-            self._refused = False
-            if self._refused_before:
-                raise self._fault_now(
-                    HalFault(
-                        f"the gantry on {self.port} refused jogs with error:8 "
-                        f"({protocol.error_meaning(8)}) in two timesteps running: it is not "
-                        "idle or jogging, and its state does not say why"
-                    )
-                )
-            self._refused_before = True
-        else:
-            self._refused_before = False
+        self._refused_steps = self._refused_steps + 1 if self._refused else 0
+        self._refused = False
+        if self._refused_steps >= 2:
+            error = HalFault(
+                f"the gantry on {self.port} refused jogs with error:8 "
+                f"({protocol.error_meaning(8)}) in two timesteps running: it is not idle or "
+                "jogging, and its state does not say why"
+            )
+            self.link.fail(error)
+            raise error
         if self._tripped:
             # The watchdog stopped the head short of its target (or a jog was refused): carry
             # on from where it is.
@@ -735,11 +732,6 @@ class GantryBackend(Backend):
             self._frame_index = frame.index
             if frame.time >= self._step_end:
                 return frame
-
-    def _fault_now(self, error: HalError) -> HalError:
-        """Record ``error`` as the backend's fault (stopping the motion) and return it."""
-        self.link.fail(error)
-        return error
 
     def _check_link(self) -> None:
         """Raise a device fault if there is one, asking for a status report to find out; a

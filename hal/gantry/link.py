@@ -42,8 +42,6 @@ HOMING_TIMEOUT = 60.0
 #: Seconds past a deadline that a wait gives the reader thread to take in what the device has
 #: sent; a reader that stays behind for longer is an error of its own.
 READER_GRACE = 5.0
-#: Alarms after which GRBL answers nothing, not even a status query, until a soft reset.
-CRITICAL_ALARMS = frozenset({1, 2})
 #: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
 POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
 #: Soft resets sent, banner_timeout / RESET_TRIES apart, before a device is given up as silent.
@@ -318,7 +316,7 @@ class GrblLink:
                 self._on_status(status)
             elif line.kind == "alarm":
                 self.alarms.append(line.code)
-                self.critical = line.code in CRITICAL_ALARMS
+                self.critical = line.code in protocol.CRITICAL_ALARMS
                 return HalFault(
                     f"the device raised ALARM:{line.code} ({protocol.alarm_meaning(line.code)}); "
                     "it is locked until an operator unlocks ($X) or homes ($H) it - never "

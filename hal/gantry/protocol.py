@@ -70,6 +70,9 @@ ERRORS = {
 }
 
 #: ALARM:N meanings. After any alarm, motion is locked until $X (unlock) or $H (home).
+#: Alarms after which GRBL 1.1 answers nothing, not even a status query, until a soft reset
+#: (hard and soft limit: protocol.c's critical event).
+CRITICAL_ALARMS = frozenset({1, 2})
 ALARMS = {
     1: "hard limit triggered; position likely lost, re-home",
     2: "soft limit: motion target exceeds machine travel; position kept",
@@ -262,12 +265,7 @@ def classify(raw: str) -> Line:
 def jog_line(dx: float, dy: float, da: float, feed: float, pan_axis: str = "A") -> bytes:
     """An incremental jog ``$J=G91 X.. Y.. A.. F..\\n`` (mm, mm, degrees, mm/min), the pan on
     ``pan_axis`` (A, B, C or Z); zero axes are left out. Values are rounded to 0.001."""
-    for name, value in (("dx", dx), ("dy", dy), ("da", da), ("feed", feed)):
-        if not math.isfinite(value):
-            raise ValueError(f"{name} must be finite, got {value!r}")
-    if feed <= 0:
-        raise ValueError(f"feed must be > 0 mm/min, got {feed!r}")
-    _check_pan_axis(pan_axis)
+    _check_jog((("dx", dx), ("dy", dy), ("da", da)), feed, pan_axis)
     moves = (("X", dx), ("Y", dy), (pan_axis, da))
     words = [f"{axis}{value:.3f}" for axis, value in moves if round(value, 3) != 0]
     if not words:
@@ -278,16 +276,17 @@ def jog_line(dx: float, dy: float, da: float, feed: float, pan_axis: str = "A") 
 def jog_to(x: float, y: float, a: float, feed: float, pan_axis: str = "A") -> bytes:
     """An absolute jog in machine coordinates ``$J=G53 X.. Y.. A.. F..\n`` (mm, mm, degrees,
     mm/min), the pan on ``pan_axis``, every axis given. Values are rounded to 0.001."""
-    for name, value in (("x", x), ("y", y), ("a", a), ("feed", feed)):
+    _check_jog((("x", x), ("y", y), ("a", a)), feed, pan_axis)
+    return f"$J=G53 X{x:.3f} Y{y:.3f} {pan_axis}{a:.3f} F{feed:.1f}\n".encode("ascii")
+
+
+def _check_jog(moves: tuple[tuple[str, float], ...], feed: float, pan_axis: str) -> None:
+    """ValueError naming the first argument of a jog that cannot be sent."""
+    for name, value in (*moves, ("feed", feed)):
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
     if feed <= 0:
         raise ValueError(f"feed must be > 0 mm/min, got {feed!r}")
-    _check_pan_axis(pan_axis)
-    return f"$J=G53 X{x:.3f} Y{y:.3f} {pan_axis}{a:.3f} F{feed:.1f}\n".encode("ascii")
-
-
-def _check_pan_axis(pan_axis: str) -> None:
     if pan_axis not in PAN_AXES:
         raise ValueError(f"pan_axis must be one of {list(PAN_AXES)}, got {pan_axis!r}")
 
