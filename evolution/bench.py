@@ -8,8 +8,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from evolution.crossover import saga_crossover, tokenize
-from evolution.lcs import lcs_table_reference
+from sagabot.evolution.saga.crossover import saga_crossover, tokenize
+from sagabot.evolution.saga.lcs import lcs_table_reference
 
 BENCH_TOKEN_BITS = (1, 4, 8, 16)
 BENCH_LENGTH = 1000
@@ -90,13 +90,13 @@ def bench_evaluation(
 ) -> EvaluationBench:
     """Median seconds of one generation's evaluation (sensing, networks, physics, scores) and of
     the same batch's physics alone under random motors, rounds interleaved."""
-    from evolution.evaluate import TrialConditions, draw_trials, evaluate
-    from evolution.genotype import random_genotype
-    from hal.sim import SimBackend
+    from sagabot.evolution.controller.genotype import random_genotype
+    from sagabot.evolution.evaluate import TrialParams, draw_trials, evaluate
+    from sagabot.hal.sim import SimBackend
 
     rng = np.random.default_rng(seed)
     genotypes = [random_genotype(rng) for _ in range(population)]
-    conditions = TrialConditions(steps=steps)
+    conditions = TrialParams(steps=steps)
     draws = draw_trials(rng, population, conditions)
     n = population * conditions.trials
     motors = rng.uniform(-1, 1, (steps, n, 2))

@@ -16,10 +16,10 @@ import types
 import typing
 from pathlib import Path
 
-from evolution.evaluate import TrialConditions
-from evolution.fitness import FitnessParams
-from evolution.network import NetworkParams
-from evolution.saga import SagaParams
+from sagabot.evolution.controller.network import NetworkParams
+from sagabot.evolution.evaluate import TrialParams
+from sagabot.evolution.saga.generation import SagaParams
+from sagabot.evolution.task import FitnessParams
 
 VARYING = "varying"
 MIN_INITIAL_BITS = 112
@@ -61,7 +61,7 @@ class GenotypeParams:
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     run: RunParams = dataclasses.field(default_factory=RunParams)
-    trials: TrialConditions = dataclasses.field(default_factory=TrialConditions)
+    trials: TrialParams = dataclasses.field(default_factory=TrialParams)
     saga: SagaParams = dataclasses.field(default_factory=SagaParams)
     network: NetworkParams = dataclasses.field(default_factory=NetworkParams)
     genotype: GenotypeParams = dataclasses.field(default_factory=GenotypeParams)

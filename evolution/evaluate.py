@@ -15,14 +15,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from evolution.fitness import PAPER_FITNESS, FitnessParams
-from evolution.genotype import Genotype, decode
-from evolution.network import NetworkBatch, NetworkParams
-from evolution.trial import near_wall_poses, run_trial
-from hal.api import Backend
-from hal.sim import SimBackend
-from model.config import WALL_HEIGHT, WALL_HEIGHT_RANGE
-from model.noise import robot_keys
+from sagabot.evolution.controller.genotype import Genotype, decode
+from sagabot.evolution.controller.network import NetworkBatch, NetworkParams
+from sagabot.evolution.task import PAPER_FITNESS, FitnessParams
+from sagabot.evolution.trial import near_wall_poses, run_trial
+from sagabot.hal.api import Backend
+from sagabot.hal.sim import SimBackend
+from sagabot.model.noise import robot_keys
+from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: *paper*: 8 trials of 100 timesteps; fitness is the worst trial.
 TRIALS = 8
@@ -30,7 +30,7 @@ STEPS = 100
 
 
 @dataclasses.dataclass(frozen=True)
-class TrialConditions:
+class TrialParams:
     """How trials are set up. ``wall_height`` None draws each trial's height uniformly from
     ``wall_range`` (the paper's generalisation experiments)."""
 
@@ -70,9 +70,7 @@ class TrialDraws:
         )
 
 
-def draw_trials(
-    rng: np.random.Generator, individuals: int, conditions: TrialConditions
-) -> TrialDraws:
+def draw_trials(rng: np.random.Generator, individuals: int, conditions: TrialParams) -> TrialDraws:
     """Draw every trial's start pose, wall height and noise seed."""
     t = conditions.trials
     poses = near_wall_poses(rng, individuals * t).reshape(individuals, t, 3)

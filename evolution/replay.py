@@ -15,15 +15,15 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from evolution.config import ExperimentConfig, load_config
-from evolution.evaluate import TrialConditions, draw_trials, network_keys
-from evolution.fitness import pose_scores
-from evolution.genotype import Genotype, decode
-from evolution.network import FIRST_HIDDEN, NetworkBatch
-from hal.api import TACTILE_ORDER
-from hal.sim import SimBackend
-from model.atomic import atomic_path
-from model.render import plot_trajectory, write_trial_video
+from sagabot.evolution.config import ExperimentConfig, load_config
+from sagabot.evolution.controller.genotype import Genotype, decode
+from sagabot.evolution.controller.network import FIRST_HIDDEN, NetworkBatch
+from sagabot.evolution.evaluate import TrialParams, draw_trials, network_keys
+from sagabot.evolution.task import pose_scores
+from sagabot.files.atomic import atomic_path
+from sagabot.hal.api import TACTILE_ORDER
+from sagabot.hal.sim import SimBackend
+from sagabot.model.render import plot_trajectory, write_trial_video
 
 REPLAY_TRIALS = 4
 UNIT_NAMES = (*TACTILE_ORDER, "PL", "PR", "L+", "L-", "R+", "R-")
@@ -49,7 +49,7 @@ def load_genotype(path: str | os.PathLike[str]) -> tuple[Genotype, ExperimentCon
         raise ValueError(f"{path} is neither a run directory with best.json nor a JSON file")
     try:
         data = json.loads(file.read_text())
-        genotype = Genotype.from_json(data.get("genotype", data))
+        genotype = Genotype.from_dict(data.get("genotype", data))
     except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise ValueError(f"{file} holds no genotype: {error}") from error
     beside = file.parent / "config.toml"
@@ -62,7 +62,7 @@ def replay(
     *,
     trials: int = REPLAY_TRIALS,
     seed: int = 0,
-    conditions: TrialConditions | None = None,
+    conditions: TrialParams | None = None,
 ) -> Replay:
     """Run the controller of ``source`` on ``trials`` fresh trials; write trial 0's video
     (``out``/replay.webm), every trial's trajectory, and trial 0's activity figure. The trial

@@ -24,16 +24,16 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from evolution.config import ExperimentConfig
-from evolution.evaluate import network_keys
-from evolution.fitness import pose_scores
-from evolution.genotype import Genotype, decode
-from evolution.network import FIRST_HIDDEN, NetworkBatch
-from evolution.replay import UNIT_NAMES
-from evolution.trial import TRACE_COLUMNS
-from hal.api import Backend
-from model.atomic import atomic_path, fsync_directory, write_text
-from model.render import draw_trajectories
+from sagabot.evolution.config import ExperimentConfig
+from sagabot.evolution.controller.genotype import Genotype, decode
+from sagabot.evolution.controller.network import FIRST_HIDDEN, NetworkBatch
+from sagabot.evolution.evaluate import network_keys
+from sagabot.evolution.replay import UNIT_NAMES
+from sagabot.evolution.task import pose_scores
+from sagabot.evolution.trial import TRACE_COLUMNS
+from sagabot.files.atomic import atomic_path, fsync_directory, write_text
+from sagabot.hal.api import Backend
+from sagabot.model.render import draw_trajectories
 
 log = logging.getLogger(__name__)
 
@@ -265,10 +265,10 @@ def transfer(
     If the run on ``backend`` fails, the trace, plot and summary of the steps done are still
     written, then the error propagates.
     """
-    from evolution.replay import load_genotype
-    from hal.checks import checked_poses
-    from hal.sim import SimBackend
-    from model.config import MAX_CENTRE_DISTANCE
+    from sagabot.evolution.replay import load_genotype
+    from sagabot.hal.checks import checked_poses
+    from sagabot.hal.sim import SimBackend
+    from sagabot.model.params import MAX_CENTRE_DISTANCE
 
     genotype, config = load_genotype(source)
     start = checked_poses("start", np.asarray(start, dtype=np.float64)[None], 1,

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.fitness import PAPER_FITNESS, FitnessParams, pose_scores
-from hal.api import TACTILE_ORDER, Backend, Sensors
-from model.atomic import write_text
-from model.config import WALL_HEIGHT
+from sagabot.evolution.task import PAPER_FITNESS, FitnessParams, pose_scores
+from sagabot.files.atomic import write_text
+from sagabot.hal.api import TACTILE_ORDER, Backend, Sensors
+from sagabot.model.params import WALL_HEIGHT
 
 Controller = Callable[[Sensors], np.ndarray]
 
@@ -149,9 +149,9 @@ def demo_trial(
 ) -> DemoTrial:
     """One trial of the hand-written controller from a random start near the wall, rendered:
     ``out``/trial.webm (or .mp4), trajectory.png and trace.csv."""
-    from evolution import handwritten
-    from hal.sim import SimBackend
-    from model.render import plot_trajectory, write_trial_video
+    from sagabot.evolution.controller import handwritten
+    from sagabot.hal.sim import SimBackend
+    from sagabot.model.render import plot_trajectory, write_trial_video
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
@@ -185,8 +185,8 @@ def best_attainable_scores(
 ) -> np.ndarray:
     """(n,) E of the pose oracle (``handwritten.pose_oracle``) from near-wall starts: what the
     drive, the noise and the start distribution let the best controller score."""
-    from evolution.handwritten import pose_oracle
-    from hal.sim import SimBackend
+    from sagabot.evolution.controller.handwritten import pose_oracle
+    from sagabot.hal.sim import SimBackend
 
     rng = np.random.default_rng(seed)
     with SimBackend(n) as robots:

@@ -26,9 +26,9 @@ from typing import Literal
 
 import numpy as np
 
-from hal.checks import checked_array
-from model.config import ACCEPT_RANGE, MOUNT_RANGE
-from model.mjcf import TACTILE_NAMES
+from sagabot.hal.checks import checked_array
+from sagabot.model.mjcf import TACTILE_NAMES
+from sagabot.model.params import ACCEPT_RANGE, MOUNT_RANGE
 
 #: Sensor order of ``Sensors.tactile``: the paper's FB, BB, FRW, BRW, BLW, FLW.
 TACTILE_ORDER = TACTILE_NAMES

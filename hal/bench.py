@@ -10,8 +10,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from hal.sim import SimBackend
-from model.config import ACCEPT_RANGE, MAX_CENTRE_DISTANCE, MOUNT_RANGE, WALL_HEIGHT_RANGE
+from sagabot.hal.sim import SimBackend
+from sagabot.model.params import ACCEPT_RANGE, MAX_CENTRE_DISTANCE, MOUNT_RANGE, WALL_HEIGHT_RANGE
 
 DEFAULT_SIZES = (1, 64, 480)
 #: Control timesteps per timed round, and rounds per mode; the modes alternate round by round so

@@ -2,8 +2,8 @@
 :class:`BackendConformance` and says how to make one (``make_backend``), where a robot may safely
 start (``start_poses``), and how to tell its motors are stopped (``motors_stopped``). It needs
 pytest (the ``test`` extra); a conftest.py that calls
-``pytest.register_assert_rewrite("hal.conformance")`` before importing it gets failures that show
-the values compared."""
+``pytest.register_assert_rewrite("sagabot.hal.conformance")`` before importing it gets failures
+that show the values compared."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from hal.api import (
+from sagabot.hal.api import (
     ACCEPT_RANGE,
     MOUNT_RANGE,
     TACTILE_ORDER,

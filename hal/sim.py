@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from mujoco.batch import SimulationError
 
-from hal.api import Backend, HalError, HalFault, Sensors
-from hal.checks import checked_array, checked_poses
-from model import noise
-from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldConfig
-from model.world import World, WorldDiverged
+from sagabot.hal.api import Backend, HalError, HalFault, Sensors
+from sagabot.hal.checks import checked_array, checked_poses
+from sagabot.model import noise
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldParams
+from sagabot.model.world import World, WorldDiverged
 
 if TYPE_CHECKING:
-    from model.render import TrialRecorder
+    from sagabot.model.render import TrialRecorder
 
 PhotoMode = Literal["rays", "camera"]
 
@@ -36,13 +36,13 @@ class SimBackend(Backend):
         self,
         n: int,
         *,
-        config: WorldConfig | None = None,
+        config: WorldParams | None = None,
         nthread: int = 0,
         photo_mode: PhotoMode = "rays",
     ) -> None:
         super().__init__(n)
-        if config is not None and not isinstance(config, WorldConfig):
-            raise ValueError(f"config must be a WorldConfig, got {type(config).__name__}")
+        if config is not None and not isinstance(config, WorldParams):
+            raise ValueError(f"config must be a WorldParams, got {type(config).__name__}")
         if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
             raise ValueError(f"nthread must be an int >= 0 (0: all CPUs), got {nthread!r}")
         if photo_mode not in ("rays", "camera"):
@@ -52,7 +52,7 @@ class SimBackend(Backend):
         self.photo_mode = photo_mode
         self._camera = None
         if photo_mode == "camera":
-            from model.camera import CameraEyes
+            from sagabot.model.camera import CameraEyes
 
             self._camera = CameraEyes.from_world(self.world)
         self._motors = np.zeros((self.n, 2))
@@ -77,7 +77,7 @@ class SimBackend(Backend):
     def recorder(self, robot: int = 0) -> TrialRecorder:
         """A recorder of robot ``robot``'s full state, step by step, to render the trial later
         (``model.render.write_trial_video``): what only a simulation can offer."""
-        from model.render import TrialRecorder
+        from sagabot.model.render import TrialRecorder
 
         self._check_open()
         return TrialRecorder(self.world, robot=robot)

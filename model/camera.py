@@ -27,12 +27,12 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from model import eyes
-from model.config import EYE_HEIGHT, ROBOT_RADIUS, WorldConfig
-from model.mjcf import EYE_GROUPS, build_mjcf, set_wall_height
+from sagabot.model import eyes
+from sagabot.model.mjcf import EYE_GROUPS, build_mjcf, set_wall_height
+from sagabot.model.params import EYE_HEIGHT, ROBOT_RADIUS, WorldParams
 
 if TYPE_CHECKING:
-    from model.world import World
+    from sagabot.model.world import World
 
 #: Grey level, in [0, 1], above which a pixel counts as white.
 WHITE_THRESHOLD = 0.5
@@ -276,7 +276,7 @@ class CameraEyes:
     Args:
       model: the world's MjModel (``world.model``), or None to build one from ``config``. A
         private copy is rendered, so the world's model is never modified.
-      config: the world's configuration; defaults to :class:`WorldConfig`.
+      config: the world's configuration; defaults to :class:`WorldParams`.
       width, height: frame size, pixels.
       bilinear: interpolate pixel grey levels at the sample points (:func:`sample_pixels`).
     """
@@ -284,13 +284,13 @@ class CameraEyes:
     def __init__(
         self,
         model: mujoco.MjModel | None = None,
-        config: WorldConfig | None = None,
+        config: WorldParams | None = None,
         *,
         width: int = DEFAULT_WIDTH,
         height: int = DEFAULT_HEIGHT,
         bilinear: bool = False,
     ) -> None:
-        self.config = WorldConfig() if config is None else config
+        self.config = WorldParams() if config is None else config
         if model is None:
             model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
         self.model = copy.deepcopy(model)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.config import ACCEPT_RANGE, EYE_HEIGHT, MOUNT_RANGE, ROBOT_RADIUS
+from sagabot.model.params import ACCEPT_RANGE, EYE_HEIGHT, MOUNT_RANGE, ROBOT_RADIUS
 
 SUPERSAMPLE = 4
 SAMPLES = SUPERSAMPLE * SUPERSAMPLE

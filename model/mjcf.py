@@ -1,4 +1,4 @@
-"""The MJCF of one robot in its arena, generated from a :class:`WorldConfig`.
+"""The MJCF of one robot in its arena, generated from a :class:`WorldParams`.
 
 The robot: a vertical cylinder on two drive wheels (hinges under velocity actuators) with a
 frictionless castor fore and aft, a front and a back bumper read by ``touch`` sensors over an arc
@@ -20,13 +20,13 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
-from model.config import (
+from sagabot.model.params import (
     ARENA_RADIUS,
     EYE_HEIGHT,
     ROBOT_HEIGHT,
     ROBOT_RADIUS,
     WALL_HEIGHT,
-    WorldConfig,
+    WorldParams,
 )
 
 #: Touch sensors in the paper's order: front bumper, back bumper, front-right whisker,
@@ -97,7 +97,7 @@ def _fmt(*values: float) -> str:
     return " ".join(f"{v:.9g}" for v in values)
 
 
-def arena_geom_z(wall_height: np.ndarray | float, config: WorldConfig) -> tuple[object, object]:
+def arena_geom_z(wall_height: np.ndarray | float, config: WorldParams) -> tuple[object, object]:
     """z of the wall panels' centres and of the ceiling's centre, metres, for wall heights in
     arena units (any shape; the results have that shape)."""
     h = np.asarray(wall_height, dtype=np.float64)
@@ -119,7 +119,7 @@ def _count_walls(model: mujoco.MjModel) -> int:
     return count
 
 
-def set_wall_height(model: mujoco.MjModel, wall_height: float, config: WorldConfig) -> None:
+def set_wall_height(model: mujoco.MjModel, wall_height: float, config: WorldParams) -> None:
     """Move one MjModel's wall and ceiling to ``wall_height`` (for rendering one robot)."""
     walls, ceiling = arena_geom_ids(model)
     wall_z, ceiling_z = arena_geom_z(wall_height, config)
@@ -127,16 +127,16 @@ def set_wall_height(model: mujoco.MjModel, wall_height: float, config: WorldConf
     model.geom_pos[ceiling, 2] = ceiling_z
 
 
-def _similar(value: float, config: WorldConfig, power: int) -> str:
+def _similar(value: float, config: WorldParams, power: int) -> str:
     """A reference-scale constant of dimension length^power at the config's scale."""
     return f"{value * (config.scale / REFERENCE_SCALE) ** power:.9g}"
 
 
-def build_mjcf(config: WorldConfig | None = None) -> str:
+def build_mjcf(config: WorldParams | None = None) -> str:
     """The MJCF text of one robot in its arena (metres; wall at its default height 15)."""
-    c = WorldConfig() if config is None else config
-    if not isinstance(c, WorldConfig):
-        raise TypeError(f"config must be a WorldConfig, got {type(c).__name__}")
+    c = WorldParams() if config is None else config
+    if not isinstance(c, WorldParams):
+        raise TypeError(f"config must be a WorldParams, got {type(c).__name__}")
     s = c.scale
     root = ET.Element("mujoco", model="sagabot")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")

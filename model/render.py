@@ -8,9 +8,8 @@ its heading) and an inset of the two photoreceptor values. :func:`plot_trajector
 paper's arrow plot with matplotlib, without touching pyplot's global state.
 
 Rendering needs an OpenGL context. MuJoCo picks its OpenGL backend when ``mujoco`` is first
-imported, so ``MUJOCO_GL`` must be set before anything imports ``mujoco`` -- and ``model.world``
-does. This module sets ``MUJOCO_GL=egl`` (headless) if it is unset and this module is imported
-first; scripts and the CLI should set it themselves before importing ``model``.
+imported: the ``sagabot`` package sets ``MUJOCO_GL=egl`` (headless) if it is unset, before any of
+its modules imports ``mujoco``.
 
 Coordinates: arena units (robot radius 2, arena radius 20, centre at the origin), headings in
 radians anticlockwise from +x. Image pixels: (u, v) = (column, row), row 0 at the top (+y).
@@ -19,36 +18,31 @@ Every file is written atomically: to a temporary file beside the target, then ``
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import math
 import os
-import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-# MuJoCo reads MUJOCO_GL once, at import: remember whether it was too late to choose for it.
-_GL_CHOSEN_BEFORE_IMPORT = "MUJOCO_GL" in os.environ or "mujoco" not in sys.modules
-os.environ.setdefault("MUJOCO_GL", "egl")
+import cv2
+import mujoco
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
 
-import copy  # noqa: E402
-import dataclasses  # noqa: E402
-import math  # noqa: E402
-from collections.abc import Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import TYPE_CHECKING  # noqa: E402
-
-import cv2  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-
-from model import eyes  # noqa: E402
-from model.atomic import atomic_path  # noqa: E402
-from model.config import ARENA_RADIUS, ROBOT_RADIUS  # noqa: E402
-from model.mjcf import GROUP_CEILING, set_wall_height  # noqa: E402
+from sagabot import GL_CHOSEN_BEFORE_IMPORT
+from sagabot.files.atomic import atomic_path
+from sagabot.model import eyes
+from sagabot.model.mjcf import GROUP_CEILING, set_wall_height
+from sagabot.model.params import ARENA_RADIUS, ROBOT_RADIUS
 
 if TYPE_CHECKING:
-    from model.world import World
+    from sagabot.model.world import World
 
 __all__ = [
     "DEFAULT_FPS",
@@ -350,9 +344,9 @@ class TrialRenderer:
         except Exception as exc:
             backend = (
                 f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}"
-                if _GL_CHOSEN_BEFORE_IMPORT
+                if GL_CHOSEN_BEFORE_IMPORT
                 else "MUJOCO_GL unset when mujoco was imported (so not headless EGL); set it "
-                "before importing mujoco or model"
+                "before importing mujoco or sagabot"
             )
             raise RuntimeError(f"cannot create a MuJoCo renderer ({backend}): {exc}") from exc
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0

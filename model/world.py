@@ -13,9 +13,9 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from model import eyes, noise
-from model.config import WALL_HEIGHT, WorldConfig
-from model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_mjcf
+from sagabot.model import eyes, noise
+from sagabot.model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_mjcf
+from sagabot.model.params import WALL_HEIGHT, WorldParams
 
 _NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
 # MuJoCo resets a simulation whose state turns non-finite and only counts a warning: a robot
@@ -67,12 +67,12 @@ class World:
 
     Args:
       n: number of robots.
-      config: the physical parameters; defaults to :class:`WorldConfig`.
+      config: the physical parameters; defaults to :class:`WorldParams`.
       nthread: threads of the batch's pool (0: all CPUs). Results do not depend on it.
     """
 
-    def __init__(self, n: int, *, config: WorldConfig | None = None, nthread: int = 0) -> None:
-        self.config = WorldConfig() if config is None else config
+    def __init__(self, n: int, *, config: WorldParams | None = None, nthread: int = 0) -> None:
+        self.config = WorldParams() if config is None else config
         self.n = n
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
         m = self.model

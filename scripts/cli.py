@@ -10,10 +10,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from evolution.executor import Executor
+    from sagabot.evolution.executors.local import Executor
 
-# Headless rendering: the GL backend must be chosen before mujoco is first imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
 # OpenCV and its FFmpeg print a line per failed read or connection attempt of a camera stream;
 # the frame grabber reports what matters in its own errors.
 os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
@@ -26,7 +24,7 @@ def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
 
 
 def _trial(args: argparse.Namespace) -> int:
-    from evolution.trial import demo_trial
+    from sagabot.evolution.trial import demo_trial
 
     made = demo_trial(
         args.out, **_given(args, "seed", "steps", "wall_height", "video_format", "fps")
@@ -43,8 +41,8 @@ def _trial(args: argparse.Namespace) -> int:
 def _evolve(args: argparse.Namespace) -> int:
     import tomllib
 
-    from evolution.config import load_config
-    from evolution.run import Experiment, refuse_existing_run
+    from sagabot.evolution.config import load_config
+    from sagabot.evolution.experiment import Experiment, refuse_existing_run
 
     # Everything that can refuse the run is checked before an executor (perhaps a cluster)
     # starts; the executor is then closed however the run ends.
@@ -108,10 +106,10 @@ def _evolve(args: argparse.Namespace) -> int:
 def _executor(args: argparse.Namespace) -> Executor:
     """The executor --executor names; a Ray one joins or starts its cluster here."""
     if args.executor == "ray":
-        from evolution.ray_executor import RayExecutor
+        from sagabot.evolution.executors.ray_cluster import RayExecutor
 
         return RayExecutor(args.address)
-    from evolution.executor import LocalExecutor
+    from sagabot.evolution.executors.local import LocalExecutor
 
     return LocalExecutor(0 if args.workers is None else args.workers)
 
@@ -119,7 +117,7 @@ def _executor(args: argparse.Namespace) -> Executor:
 def _replay(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from evolution.replay import load_genotype, replay
+    from sagabot.evolution.replay import load_genotype, replay
 
     conditions = None
     if args.wall_height is not None:
@@ -138,17 +136,17 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _model(args: argparse.Namespace) -> int:
-    from model.atomic import write_text
-    from model.config import WorldConfig
-    from model.mjcf import build_mjcf
+    from sagabot.files.atomic import write_text
+    from sagabot.model.mjcf import build_mjcf
+    from sagabot.model.params import WorldParams
 
-    path = write_text(args.out, build_mjcf(WorldConfig(**_given(args, "scale"))))
+    path = write_text(args.out, build_mjcf(WorldParams(**_given(args, "scale"))))
     print(f"model written to {path}; view it with: python -m mujoco.viewer --mjcf {path}")
     return 0
 
 
 def _bench_world(args: argparse.Namespace) -> int:
-    from hal.bench import bench_world
+    from sagabot.hal.bench import bench_world
 
     print("robot control timesteps per second: medians, physics-only and full-sensing rounds "
           "interleaved")  # fmt: skip
@@ -159,7 +157,7 @@ def _bench_world(args: argparse.Namespace) -> int:
 def _bench_score(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from evolution.trial import NEAR_WALL_RADII, best_attainable_scores
+    from sagabot.evolution.trial import NEAR_WALL_RADII, best_attainable_scores
 
     scores = best_attainable_scores(**_given(args, "n", "seed"))
     low, high = NEAR_WALL_RADII
@@ -172,7 +170,7 @@ def _bench_score(args: argparse.Namespace) -> int:
 
 
 def _bench_eyes(args: argparse.Namespace) -> int:
-    from hal.bench import bench_eyes
+    from sagabot.hal.bench import bench_eyes
 
     result = bench_eyes(**_given(args, "n", "seed"))
     print(f"camera-rendered vs ray-traced photoreceptors: {result.readings} readings "
@@ -185,7 +183,7 @@ def _bench_eyes(args: argparse.Namespace) -> int:
 
 
 def _bench_crossover(args: argparse.Namespace) -> int:
-    from evolution.bench import bench_crossover
+    from sagabot.evolution.bench import bench_crossover
 
     result = bench_crossover()
     print(f"SAGA crossover of two random {result['length']}-bit parents, median of many:")
@@ -197,7 +195,7 @@ def _bench_crossover(args: argparse.Namespace) -> int:
 
 
 def _bench_evaluation(args: argparse.Namespace) -> int:
-    from evolution.bench import bench_evaluation
+    from sagabot.evolution.bench import bench_evaluation
 
     result = bench_evaluation(**_given(args, "rounds"))
     print(f"one generation, {result.robots} robots x 100 timesteps (medians, interleaved):")
@@ -211,7 +209,7 @@ def _start_pose(text: str | None, seed: int) -> object:
     import numpy as np
 
     if text is None:
-        from evolution.trial import near_wall_poses
+        from sagabot.evolution.trial import near_wall_poses
 
         return near_wall_poses(np.random.default_rng(seed), 1)[0]
     try:
@@ -226,8 +224,8 @@ def _start_pose(text: str | None, seed: int) -> object:
 def _transfer(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from evolution.transfer import transfer
-    from model.config import MAX_CENTRE_DISTANCE
+    from sagabot.evolution.transfer import transfer
+    from sagabot.model.params import MAX_CENTRE_DISTANCE
 
     start = _start_pose(args.start, args.seed)
     if np.hypot(start[0], start[1]) > MAX_CENTRE_DISTANCE:
@@ -240,8 +238,8 @@ def _transfer(args: argparse.Namespace) -> int:
     out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
     wall_height = None
     if args.backend == "gantry":
-        from hal.gantry.backend import GantryBackend
-        from hal.gantry.config import GantryConfig
+        from sagabot.hal.gantry.backend import GantryBackend
+        from sagabot.hal.gantry.config import GantryConfig
 
         missing = [f"--{k}" for k in ("port", "camera", "calibration") if not getattr(args, k)]
         if missing:
@@ -259,7 +257,7 @@ def _transfer(args: argparse.Namespace) -> int:
         )
         wall_height = config.wall_height
     else:
-        from hal.sim import SimBackend
+        from sagabot.hal.sim import SimBackend
 
         backend = SimBackend(1)
     x, y, heading = start
@@ -338,12 +336,12 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     import signal
     import time
 
-    from hal.emulator.camera import EmulatedCamera
-    from hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
-    from hal.emulator.pty import GrblEmulator
-    from hal.gantry.calibration import Calibration
-    from hal.gantry.config import GantryConfig
-    from model.atomic import write_text
+    from sagabot.files.atomic import write_text
+    from sagabot.hal.emulator.camera import EmulatedCamera
+    from sagabot.hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
+    from sagabot.hal.emulator.pty import GrblEmulator
+    from sagabot.hal.gantry.calibration import Calibration
+    from sagabot.hal.gantry.config import GantryConfig
 
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
     faults = _faults(args.fault)

@@ -11,6 +11,6 @@ import pytest
 
 # The conformance suite lives in the package (a third-party backend runs it too); its asserts
 # should explain themselves as a test module's do.
-pytest.register_assert_rewrite("hal.conformance")
+pytest.register_assert_rewrite("sagabot.hal.conformance")
 os.environ.setdefault("MUJOCO_GL", "egl")
 signal.signal(signal.SIGINT, signal.default_int_handler)

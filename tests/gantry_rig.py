@@ -6,12 +6,12 @@ from __future__ import annotations
 import contextlib
 import time
 
-from hal.emulator.camera import EmulatedCamera
-from hal.emulator.machine import Faults, MachineSettings
-from hal.emulator.pty import GrblEmulator
-from hal.gantry.backend import GantryBackend
-from hal.gantry.config import GantryConfig
-from hal.gantry.framegrab import FrameGrabber
+from sagabot.hal.emulator.camera import EmulatedCamera
+from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.gantry.backend import GantryBackend
+from sagabot.hal.gantry.config import GantryConfig
+from sagabot.hal.gantry.framegrab import FrameGrabber
 
 CONFIG = GantryConfig()
 #: The head starts over the arena's centre, where an operator would leave it.

@@ -17,8 +17,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-from hal.emulator.machine import MachineSettings
-from hal.gantry.protocol import JOG_CANCEL
+from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.gantry.protocol import JOG_CANCEL
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_at_rest
 
 MACHINES = {

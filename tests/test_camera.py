@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from model import eyes
-from model.camera import (
+from sagabot.model import eyes
+from sagabot.model.camera import (
     FOV_MARGIN_PX,
     CameraEyes,
     Intrinsics,
@@ -26,8 +26,8 @@ from model.camera import (
     project,
     sample_pixels,
 )
-from model.config import ACCEPT_RANGE, MOUNT_RANGE
-from model.world import World
+from sagabot.model.params import ACCEPT_RANGE, MOUNT_RANGE
+from sagabot.model.world import World
 
 #: Random robots of the agreement check: each gives two photoreceptor readings.
 AGREEMENT_ROBOTS = 200

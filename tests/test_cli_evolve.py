@@ -5,11 +5,11 @@ from typing import ClassVar
 
 import pytest
 
-import evolution.executor
-from evolution.config import load_config
-from evolution.executor import LocalExecutor
-from evolution.run import Experiment
-from scripts.cli import main
+import sagabot.evolution.executors.local
+from sagabot.cli import main
+from sagabot.evolution.config import load_config
+from sagabot.evolution.executors.local import LocalExecutor
+from sagabot.evolution.experiment import Experiment
 
 TINY = [
     "--set", "saga.population=4", "--set", "trials.trials=2", "--set", "trials.steps=5",
@@ -43,7 +43,7 @@ class SpyExecutor(LocalExecutor):
 def spy(monkeypatch):
     monkeypatch.setattr(SpyExecutor, "made", [])
     monkeypatch.setattr(SpyExecutor, "failure", None)
-    monkeypatch.setattr(evolution.executor, "LocalExecutor", SpyExecutor)
+    monkeypatch.setattr(sagabot.evolution.executors.local, "LocalExecutor", SpyExecutor)
     return SpyExecutor
 
 

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from evolution.crossover import (
+from sagabot.evolution.saga.crossover import (
     one_point_crossover,
     saga_crossover,
     saga_cut_scores,
     saga_cuts,
     tokenize,
 )
-from evolution.lcs import lcs_table_reference
+from sagabot.evolution.saga.lcs import lcs_table_reference
 
 
 def _bits(rng, length):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from hal.sim import SimBackend
+from sagabot.hal.sim import SimBackend
 
 
 def trajectories(n, nthread, seeds, poses, heights, motors, eyes=None):

@@ -7,10 +7,10 @@ import time
 import pytest
 import serial
 
-from hal.emulator import machine as machine_module
-from hal.emulator.machine import MachineSettings
-from hal.emulator.pty import GrblEmulator
-from hal.gantry.protocol import (
+from sagabot.hal.emulator import machine as machine_module
+from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.gantry.protocol import (
     CYCLE_START,
     FEED_HOLD,
     JOG_CANCEL,
@@ -174,7 +174,7 @@ def test_a_three_axis_machine_is_classic_grbl_1_1h_over_the_pty():
 def test_the_emulate_gantry_command_refuses_a_three_axis_machine_without_a_pan_on_z(
     tmp_path, capsys
 ):
-    from scripts.cli import main
+    from sagabot.cli import main
 
     assert main(["emulate-gantry", "--axes", "XYZ", "--out", str(tmp_path / "out")]) == 2
     error = capsys.readouterr().err

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from evolution.evaluate import TrialConditions, TrialDraws, draw_trials, evaluate, fitness
-from evolution.executor import LocalExecutor
-from evolution.fitness import FitnessParams
-from evolution.genotype import EYE_BITS, Genotype, random_genotype
-from evolution.network import NetworkParams
+from sagabot.evolution.controller.genotype import EYE_BITS, Genotype, random_genotype
+from sagabot.evolution.controller.network import NetworkParams
+from sagabot.evolution.evaluate import TrialDraws, TrialParams, draw_trials, evaluate, fitness
+from sagabot.evolution.executors.local import LocalExecutor
+from sagabot.evolution.task import FitnessParams
 
 #: 12 unit markers and nothing else: a network without links, which never drives the wheels.
 STILL = Genotype(
@@ -43,7 +43,7 @@ def test_fitness_is_the_worst_trial():
 def test_scores_do_not_depend_on_how_the_population_is_split():
     rng = np.random.default_rng(0)
     population = [random_genotype(rng) for _ in range(6)]
-    draws = draw_trials(rng, 6, TrialConditions(trials=3, steps=30))
+    draws = draw_trials(rng, 6, TrialParams(trials=3, steps=30))
     whole = evaluate(population, draws, steps=30)
     parts = np.concatenate(
         [evaluate(population[i : i + 2], draws.chunk(i, i + 2), steps=30) for i in (0, 2, 4)]
@@ -54,7 +54,7 @@ def test_scores_do_not_depend_on_how_the_population_is_split():
 def test_the_fitness_given_scores_the_trials_here_and_in_pool_workers():
     rng = np.random.default_rng(2)
     population = [random_genotype(rng) for _ in range(3)]
-    draws = draw_trials(rng, 3, TrialConditions(trials=2, steps=15))
+    draws = draw_trials(rng, 3, TrialParams(trials=2, steps=15))
     s4 = FitnessParams(s=4.0)
     expected = evaluate(population, draws, steps=15, fitness=s4)
     assert not np.allclose(expected, evaluate(population, draws, steps=15))
@@ -66,11 +66,11 @@ def test_the_fitness_given_scores_the_trials_here_and_in_pool_workers():
 
 def test_varying_height_draws_come_from_the_range_and_fixed_ones_are_fixed():
     rng = np.random.default_rng(1)
-    varying = draw_trials(rng, 50, TrialConditions(wall_height=None))
+    varying = draw_trials(rng, 50, TrialParams(wall_height=None))
     assert varying.wall_heights.shape == (50, 8)
     assert varying.wall_heights.min() >= 5 and varying.wall_heights.max() <= 40
     assert varying.wall_heights.std() > 5
-    assert (draw_trials(rng, 3, TrialConditions()).wall_heights == 15).all()
+    assert (draw_trials(rng, 3, TrialParams()).wall_heights == 15).all()
 
 
 def test_genotype_count_must_match_the_draws():

@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.evaluate import TrialConditions, draw_trials
-from evolution.executor import LocalExecutor
-from evolution.genotype import random_genotype
-from evolution.network import NetworkParams
-from scripts.cli import main
+from sagabot.cli import main
+from sagabot.evolution.controller.genotype import random_genotype
+from sagabot.evolution.controller.network import NetworkParams
+from sagabot.evolution.evaluate import TrialParams, draw_trials
+from sagabot.evolution.executors.local import LocalExecutor
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A run that takes seconds: 4 individuals, 2 trials of 10 timesteps, 2 generations.
@@ -43,7 +43,7 @@ MARK = "SAGABOT_TEST_RUN"
 def test_scores_are_identical_for_any_worker_count():
     rng = np.random.default_rng(0)
     population = [random_genotype(rng) for _ in range(5)]
-    draws = draw_trials(rng, 5, TrialConditions(trials=2, steps=15))
+    draws = draw_trials(rng, 5, TrialParams(trials=2, steps=15))
     options = {"steps": 15, "params": NetworkParams(), "fitness": None}
     results = []
     for workers in (1, 2, 3):
@@ -84,7 +84,7 @@ def fresh_env(home, **settings):
 
 def sagabot(*args, env):
     return subprocess.run(
-        [sys.executable, "-m", "scripts.cli", *args],
+        [sys.executable, "-m", "sagabot.cli", *args],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
 
@@ -179,12 +179,12 @@ def joining(monkeypatch, tmp_path, token):
 def test_ray_gives_the_same_fitnesses_as_the_local_executor(ray_cluster, monkeypatch, tmp_path):
     import ray
 
-    from evolution.ray_executor import RayExecutor
+    from sagabot.evolution.executors.ray_cluster import RayExecutor
 
     joining(monkeypatch, tmp_path, ray_cluster.token)
     rng = np.random.default_rng(1)
     population = [random_genotype(rng) for _ in range(7)]
-    draws = draw_trials(rng, 7, TrialConditions(trials=2, steps=15))
+    draws = draw_trials(rng, 7, TrialParams(trials=2, steps=15))
     options = {"steps": 15, "params": NetworkParams(), "fitness": None}
     local = LocalExecutor(1).evaluate(population, draws, **options)
     with RayExecutor(ray_cluster.address, chunk=3) as executor:
@@ -200,7 +200,7 @@ def test_a_local_ray_cluster_leaves_nothing_behind(monkeypatch, tmp_path):
     temp dir of its own, and close() stops it and puts the environment back."""
     import ray
 
-    from evolution.ray_executor import RayExecutor
+    from sagabot.evolution.executors.ray_cluster import RayExecutor
 
     ray_tmp = Path(tempfile.mkdtemp(prefix="sgt", dir="/tmp"))
     monkeypatch.setenv("HOME", str(tmp_path))
@@ -209,7 +209,7 @@ def test_a_local_ray_cluster_leaves_nothing_behind(monkeypatch, tmp_path):
     monkeypatch.setenv(MARK, mark := uuid.uuid4().hex)
     rng = np.random.default_rng(2)
     population = [random_genotype(rng) for _ in range(3)]
-    draws = draw_trials(rng, 3, TrialConditions(trials=2, steps=10))
+    draws = draw_trials(rng, 3, TrialParams(trials=2, steps=10))
     options = {"steps": 10, "params": NetworkParams(), "fitness": None}
     try:
         with RayExecutor(chunk=2) as executor:

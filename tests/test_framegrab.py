@@ -25,9 +25,9 @@ import cv2
 import numpy as np
 import pytest
 
-from hal.api import BackendClosed, HalFault, HalTimeout
-from hal.emulator.mjpeg import BOUNDARY, SNAPSHOT_PATH, MjpegServer
-from hal.gantry.framegrab import Frame, FrameGrabber
+from sagabot.hal.api import BackendClosed, HalFault, HalTimeout
+from sagabot.hal.emulator.mjpeg import BOUNDARY, SNAPSHOT_PATH, MjpegServer
+from sagabot.hal.gantry.framegrab import Frame, FrameGrabber
 
 #: The frame number's bits, as a grid of BLOCK x BLOCK pixel blocks, most significant first.
 BITS_SHAPE = (2, 8)
@@ -286,7 +286,7 @@ def test_a_server_that_gives_each_connection_one_frame_is_dead_after_dead_after(
     reopen gives that one frame, which is no sign of life, so once dead_after has passed the
     camera is dead, and the old frame is never handed out again as a new one."""
     clock = Clock()
-    caplog.set_level(logging.INFO, logger="hal.gantry.framegrab")
+    caplog.set_level(logging.INFO, logger="sagabot.hal.gantry.framegrab")
     slow_death = {**FAST, "dead_after": 60.0}
     with (
         PlannedServer(lambda n: [1]) as server,
@@ -300,7 +300,7 @@ def test_a_server_that_gives_each_connection_one_frame_is_dead_after_dead_after(
         assert grabber.reconnects == 0
     assert "stayed dead" in message and server.url in message, message
     assert re.search(r"\d+ reopen attempt\(s\), \d+ of which gave frames for less", message)
-    said = [r.getMessage() for r in caplog.records if r.name == "hal.gantry.framegrab"]
+    said = [r.getMessage() for r in caplog.records if r.name == "sagabot.hal.gantry.framegrab"]
     assert not any("is back" in m for m in said), said
 
 
@@ -318,7 +318,7 @@ def test_a_server_that_comes_back_streaming_after_one_frame_connections_is_back(
         return itertools.count(1000)
 
     clock = Clock()
-    caplog.set_level(logging.INFO, logger="hal.gantry.framegrab")
+    caplog.set_level(logging.INFO, logger="sagabot.hal.gantry.framegrab")
     with (
         PlannedServer(plan) as server,
         FrameGrabber(server.url, **{**FAST, "dead_after": 60.0}, clock=clock) as grabber,
@@ -332,7 +332,7 @@ def test_a_server_that_comes_back_streaming_after_one_frame_connections_is_back(
         stop_third.set()
         read_until(grabber, lambda f: number_of(f.image) >= 1000)
         assert grabber.reconnects == 2
-    said = [r.getMessage() for r in caplog.records if r.name == "hal.gantry.framegrab"]
+    said = [r.getMessage() for r in caplog.records if r.name == "sagabot.hal.gantry.framegrab"]
     assert sum("is back" in m for m in said) == 2, said
 
 
@@ -411,7 +411,7 @@ def test_a_raw_mjpeg_file_loops_without_reconnecting(tmp_path, caplog):
     path.write_bytes(
         b"".join(cv2.imencode(".jpg", numbered(n))[1].tobytes() for n in range(length))
     )
-    caplog.set_level(logging.INFO, logger="hal.gantry.framegrab")
+    caplog.set_level(logging.INFO, logger="sagabot.hal.gantry.framegrab")
     with FrameGrabber(str(path), **FAST) as grabber:
         frames = read_many(grabber, 2 * length + 5)
         assert grabber.reconnects == 0
@@ -419,7 +419,7 @@ def test_a_raw_mjpeg_file_loops_without_reconnecting(tmp_path, caplog):
     steps = [(b - a) % length for a, b in itertools.pairwise(numbers)]
     assert all(1 <= step <= length // 2 for step in steps), numbers
     assert sum(b < a for a, b in itertools.pairwise(numbers)) >= 2, numbers  # loops
-    said = [r.getMessage() for r in caplog.records if r.name == "hal.gantry.framegrab"]
+    said = [r.getMessage() for r in caplog.records if r.name == "sagabot.hal.gantry.framegrab"]
     assert not any("is back" in m or "stalled" in m for m in said), said
 
 
@@ -580,7 +580,7 @@ def test_frames_that_fail_are_skipped_and_logged_once(caplog):
             raise RuntimeError("renderer not ready")
         return calls()
 
-    logger = "hal.emulator.mjpeg"
+    logger = "sagabot.hal.emulator.mjpeg"
     with caplog.at_level(logging.INFO, logger=logger), MjpegServer(frames, fps=100) as server:
         while server.frames_sent < 3:
             time.sleep(0.01)

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 import serial
 
-from hal.api import HalError, HalFault, HalTimeout
-from hal.conformance import BackendConformance
-from hal.emulator.machine import Faults, MachineSettings
-from hal.gantry.backend import GantryBackend
-from hal.gantry.calibration import Calibration
-from hal.gantry.config import SerialSettings
-from hal.gantry.framegrab import FrameGrabber
-from hal.gantry.protocol import (
+from sagabot.hal.api import HalError, HalFault, HalTimeout
+from sagabot.hal.conformance import BackendConformance
+from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.gantry.backend import GantryBackend
+from sagabot.hal.gantry.calibration import Calibration
+from sagabot.hal.gantry.config import SerialParams
+from sagabot.hal.gantry.framegrab import FrameGrabber
+from sagabot.hal.gantry.protocol import (
     ALARMS,
     ERRORS,
     JOG_CANCEL,
@@ -62,7 +62,7 @@ class TestGantryConformance(BackendConformance):
 
 
 def _config(**serial_settings):
-    return dataclasses.replace(CONFIG, serial=SerialSettings(**serial_settings))
+    return dataclasses.replace(CONFIG, serial=SerialParams(**serial_settings))
 
 
 def test_a_device_in_alarm_at_connect_is_refused_and_left_locked():

@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hal.gantry.config import (
+from sagabot.hal.gantry.config import (
     LIMIT_SLACK_MM,
     GantryConfig,
     GantryConfigError,
-    Mapping,
-    Motion,
-    SerialSettings,
-    Travel,
+    MappingParams,
+    MotionParams,
+    SerialParams,
+    TravelParams,
 )
-from model.config import MAX_CENTRE_DISTANCE
+from sagabot.model.params import MAX_CENTRE_DISTANCE
 
 REPO_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "gantry.toml"
 
@@ -49,10 +49,12 @@ def test_a_file_sets_the_keys_it_names_and_leaves_the_rest(tmp_path):
         "[arena]\nwall_height = 22\n"
     )
     config = GantryConfig.load(path)
-    assert config.serial == SerialSettings(rx_buffer=1024, on_alarm_at_start="home")
-    assert config.mapping == Mapping(scale=4.0, origin=(150.0, 250.5), signs=(-1, 1), pan_sign=-1)
-    assert config.motion == Motion(jogs_per_step=2, watchdog=0.1)
-    assert config.travel == Travel() and config.wall_height == 22.0
+    assert config.serial == SerialParams(rx_buffer=1024, on_alarm_at_start="home")
+    assert config.mapping == MappingParams(
+        scale=4.0, origin=(150.0, 250.5), signs=(-1, 1), pan_sign=-1
+    )
+    assert config.motion == MotionParams(jogs_per_step=2, watchdog=0.1)
+    assert config.travel == TravelParams() and config.wall_height == 22.0
     assert isinstance(config.mapping.scale, float) and isinstance(config.wall_height, float)
 
 
@@ -100,7 +102,7 @@ def test_a_file_sets_the_keys_it_names_and_leaves_the_rest(tmp_path):
         ({"mapping": {"scale": 12.0}}, r"must lie within travel\.x"),
         ({"travel": {"x": [150.0, 400.0]}}, r"must lie within travel\.x = \[150, 400\]"),
     ],
-)  # fmt: skip
+)
 def test_a_wrong_value_is_refused_naming_the_key(data, message):
     with pytest.raises(GantryConfigError, match=message):
         GantryConfig.from_dict(data)
@@ -136,9 +138,9 @@ def test_values_at_the_edge_of_what_is_allowed_are_accepted(data):
 
 def test_configs_are_checked_when_made_in_code_too():
     with pytest.raises(GantryConfigError, match=r"mapping\.signs"):
-        GantryConfig(mapping=Mapping(signs=(1, 3)))
+        GantryConfig(mapping=MappingParams(signs=(1, 3)))
     with pytest.raises(GantryConfigError, match=r"travel\.x"):
-        GantryConfig(travel=Travel(x=(0.0, 200.0)))
+        GantryConfig(travel=TravelParams(x=(0.0, 200.0)))
 
 
 # --- the mapping -------------------------------------------------------------------------------
@@ -148,7 +150,7 @@ def test_configs_are_checked_when_made_in_code_too():
     ("signs", "pan_sign"), [((sx, sy), sa) for sx, sy, sa in itertools.product((1, -1), repeat=3)]
 )
 def test_machine_and_arena_coordinates_round_trip(signs, pan_sign):
-    mapping = Mapping(
+    mapping = MappingParams(
         scale=3.5, origin=(123.0, 287.5), signs=signs, pan_sign=pan_sign, pan_offset=-47.25
     )
     rng = np.random.default_rng([signs[0] + 1, signs[1] + 1, pan_sign + 1])
@@ -156,8 +158,9 @@ def test_machine_and_arena_coordinates_round_trip(signs, pan_sign):
     heading = rng.uniform(-40 * np.pi, 40 * np.pi, 500)  # unwrapped: many turns either way
     machine = mapping.to_machine(xy, heading)
     assert machine.shape == (500, 3)
-    np.testing.assert_allclose(mapping.to_arena(machine), np.column_stack([xy, heading]),
-                               rtol=0, atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        mapping.to_arena(machine), np.column_stack([xy, heading]), rtol=0, atol=1e-9
+    )
     # Each axis moves the way its sign says.
     step = mapping.to_machine(xy + [1.0, 1.0], heading + 1.0) - machine
     expected = [signs[0] * 3.5, signs[1] * 3.5, pan_sign * np.degrees(1.0)]
@@ -165,7 +168,9 @@ def test_machine_and_arena_coordinates_round_trip(signs, pan_sign):
 
 
 def test_the_arena_centre_is_the_origin_and_the_axes_follow_their_signs():
-    mapping = Mapping(scale=5.0, origin=(200.0, 150.0), signs=(-1, 1), pan_sign=-1, pan_offset=10.0)
+    mapping = MappingParams(
+        scale=5.0, origin=(200.0, 150.0), signs=(-1, 1), pan_sign=-1, pan_offset=10.0
+    )
     np.testing.assert_allclose(mapping.to_machine([0.0, 0.0], 0.0), [200.0, 150.0, 10.0])
     np.testing.assert_allclose(mapping.to_machine([1.0, 0.0], 0.0), [195.0, 150.0, 10.0])
     np.testing.assert_allclose(mapping.to_machine([0.0, 2.0], 0.0), [200.0, 160.0, 10.0])
@@ -173,7 +178,7 @@ def test_the_arena_centre_is_the_origin_and_the_axes_follow_their_signs():
     np.testing.assert_allclose(mapping.to_machine([0.0, 0.0], 4 * np.pi), [200.0, 150.0, -710.0])
     np.testing.assert_allclose(mapping.to_arena([200.0, 150.0, 10.0]), [0.0, 0.0, 0.0])
     np.testing.assert_allclose(mapping.to_arena([195.0, 155.0, 100.0]), [1.0, 1.0, -0.5 * np.pi])
-    default = Mapping()
+    default = MappingParams()
     np.testing.assert_allclose(default.to_machine([0.0, 0.0], 0.0), [200.0, 200.0, 0.0])
     np.testing.assert_allclose(default.to_machine([1.0, -1.0], np.pi), [205.0, 195.0, 180.0])
 
@@ -182,18 +187,25 @@ def test_the_arena_centre_is_the_origin_and_the_axes_follow_their_signs():
 
 
 def test_travel_limits_allow_the_rounding_slack_and_no_more():
-    travel = Travel(x=(10.0, 390.0), y=(0.0, 400.0), a=(-720.0, 720.0))
-    inside = np.array([[10.0, 0.0, -720.0], [390.0, 400.0, 720.0],
-                       [10.0 - 0.9 * LIMIT_SLACK_MM, 200.0, 0.0]])  # fmt: skip
-    outside = np.array([[10.0 - 2 * LIMIT_SLACK_MM, 200.0, 0.0], [200.0, 400.01, 0.0],
-                        [200.0, 200.0, -720.01], [np.inf, 200.0, 0.0]])  # fmt: skip
+    travel = TravelParams(x=(10.0, 390.0), y=(0.0, 400.0), a=(-720.0, 720.0))
+    inside = np.array(
+        [[10.0, 0.0, -720.0], [390.0, 400.0, 720.0], [10.0 - 0.9 * LIMIT_SLACK_MM, 200.0, 0.0]]
+    )
+    outside = np.array(
+        [
+            [10.0 - 2 * LIMIT_SLACK_MM, 200.0, 0.0],
+            [200.0, 400.01, 0.0],
+            [200.0, 200.0, -720.01],
+            [np.inf, 200.0, 0.0],
+        ]
+    )
     assert not travel.outside(inside).any()
     assert travel.outside(outside).all()
     assert travel.outside(np.zeros((4, 5, 3))).shape == (4, 5)
 
 
 def test_the_arena_limit_is_the_robot_centre_distance():
-    config = GantryConfig(mapping=Mapping(scale=4.0, origin=(180.0, 220.0), signs=(-1, -1)))
+    config = GantryConfig(mapping=MappingParams(scale=4.0, origin=(180.0, 220.0), signs=(-1, -1)))
     angles = np.linspace(-np.pi, np.pi, 37)
     rim = np.column_stack([np.cos(angles), np.sin(angles)]) * MAX_CENTRE_DISTANCE
     machine = config.mapping.to_machine(rim, angles)

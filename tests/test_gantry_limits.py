@@ -14,10 +14,10 @@ import re
 import numpy as np
 import pytest
 
-from hal.api import HalError
-from hal.gantry.config import GantryConfig, Mapping, Motion, Travel
-from hal.gantry.motion import jog_lines, plan_step
-from model.config import MAX_CENTRE_DISTANCE, WorldConfig
+from sagabot.hal.api import HalError
+from sagabot.hal.gantry.config import GantryConfig, MappingParams, MotionParams, TravelParams
+from sagabot.hal.gantry.motion import jog_lines, plan_step
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WorldParams
 
 #: The soft limits' tolerance on targets rounded to the 0.001 mm that jog lines carry.
 SLACK_MM = 0.002
@@ -39,13 +39,15 @@ LONG_SEQUENCES = 6
 LONG_STEPS = 150
 #: Start headings are unwrapped by up to this many turns either way, as after a long run.
 START_TURNS = 15
-WORLD = WorldConfig()
+WORLD = WorldParams()
 
 #: A mapping unlike the default in every way, with the tightest travel its arena allows.
 MIRRORED = GantryConfig(
-    mapping=Mapping(scale=3.0, origin=(120.0, 300.0), signs=(-1, -1), pan_sign=-1, pan_offset=90.0),
-    travel=Travel(x=(66.0, 174.0), y=(246.0, 400.0), a=(-10000.0, 10000.0)),
-    motion=Motion(control_dt=0.05, jogs_per_step=3, queue_ahead=0.02),
+    mapping=MappingParams(
+        scale=3.0, origin=(120.0, 300.0), signs=(-1, -1), pan_sign=-1, pan_offset=90.0
+    ),
+    travel=TravelParams(x=(66.0, 174.0), y=(246.0, 400.0), a=(-10000.0, 10000.0)),
+    motion=MotionParams(control_dt=0.05, jogs_per_step=3, queue_ahead=0.02),
 )
 #: The mirrored mapping with the pan on each other axis it may be on (Z: a 3-axis GRBL 1.1).
 CONFIGS = {"default": GantryConfig(), "mirrored": MIRRORED} | {
@@ -136,8 +138,12 @@ def _assert_follows_the_pose(config: GantryConfig, ends: np.ndarray) -> None:
     pose, device = ends[:, :3], ends[:, 3:6]
     assert (np.hypot(pose[:, 0], pose[:, 1]) <= MAX_CENTRE_DISTANCE + 1e-9).all()
     m = config.mapping
-    xy = np.column_stack([m.origin[0] + m.signs[0] * m.scale * pose[:, 0],
-                          m.origin[1] + m.signs[1] * m.scale * pose[:, 1]])  # fmt: skip
+    xy = np.column_stack(
+        [
+            m.origin[0] + m.signs[0] * m.scale * pose[:, 0],
+            m.origin[1] + m.signs[1] * m.scale * pose[:, 1],
+        ]
+    )
     np.testing.assert_allclose(device[:, :2], xy, rtol=0, atol=0.0005 + 1e-9)
     pan = np.radians((device[:, 2] - m.pan_offset) / m.pan_sign)
     # A follows the unwrapped heading to the rounding of one jog line, however long the run:
@@ -197,11 +203,15 @@ REACH = MAX_CENTRE_DISTANCE * GantryConfig().mapping.scale  # 90 mm: the default
         [[200.0 + REACH + 0.01, 200.0, 0.0]],  # inside the travel, the robot beyond the arena
         [[200.0 + REACH * 0.8, 200.0 + REACH * 0.8, 0.0]],
         # One bad target among good ones: nothing at all.
-        [[201.0, 200.0, 0.0], [202.0, 200.0, 0.0], [200.0, 200.0 - REACH - 0.01, 5.0],
-         [203.0, 200.0, 0.0]],
+        [
+            [201.0, 200.0, 0.0],
+            [202.0, 200.0, 0.0],
+            [200.0, 200.0 - REACH - 0.01, 5.0],
+            [203.0, 200.0, 0.0],
+        ],
         [[200.0, 200.0, 0.0], [np.inf, 200.0, 0.0]],
     ],
-)  # fmt: skip
+)
 def test_jog_lines_refuses_a_target_outside_the_travel_or_the_arena(targets):
     targets = np.array(targets)
     before = targets.copy()
@@ -230,6 +240,7 @@ def test_targets_on_the_rim_within_the_slack_are_sent():
 def test_moves_that_round_to_nothing_send_nothing():
     config = GantryConfig()
     assert jog_lines(START, np.array([START, START + 0.0004]), 0.025, config) == []
-    lines = jog_lines(START, np.array([START, [200.5, 199.75, -3.0], [200.5, 199.75, -3.0]]),
-                      0.025, config)  # fmt: skip
+    lines = jog_lines(
+        START, np.array([START, [200.5, 199.75, -3.0], [200.5, 199.75, -3.0]]), 0.025, config
+    )
     assert lines == [b"$J=G91 X0.500 Y-0.250 A-3.000 F7323.9\n"]

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from evolution.genotype import (
+from sagabot.evolution.controller.genotype import (
     EYE_BITS,
     Genotype,
     codons,
@@ -15,8 +15,8 @@ from evolution.genotype import (
     decode_network,
     random_genotype,
 )
-from evolution.network import FIRST_HIDDEN, Network
-from hal.api import ACCEPT_RANGE, MOUNT_RANGE
+from sagabot.evolution.controller.network import FIRST_HIDDEN, Network
+from sagabot.hal.api import ACCEPT_RANGE, MOUNT_RANGE
 
 
 def assert_well_formed(network: Network):
@@ -120,11 +120,11 @@ def test_genotype_network_and_eyes_serialise_to_json_and_load_back_exactly():
         Genotype(eyes=eyes, network=rng.integers(0, 2, 1003)),  # a partial trailing codon
         Genotype(eyes=eyes, network=np.zeros(0, np.uint8)),
     ):
-        text = json.dumps(genotype.to_json())
-        loaded = Genotype.from_json(json.loads(text))
+        text = json.dumps(genotype.to_dict())
+        loaded = Genotype.from_dict(json.loads(text))
         assert loaded == genotype and len(loaded) == len(genotype)
         eyes_decoded, net = decode(loaded)
-        assert Network.from_json(json.loads(json.dumps(net.to_json()))) == net
+        assert Network.from_dict(json.loads(json.dumps(net.to_dict()))) == net
         assert math.isfinite(eyes_decoded.mount) and math.isfinite(eyes_decoded.accept)
 
 
@@ -143,4 +143,4 @@ BAD_JSON = [
 @pytest.mark.parametrize("data", BAD_JSON)
 def test_bad_genotype_json_is_refused(data):
     with pytest.raises(ValueError):
-        Genotype.from_json(data)
+        Genotype.from_dict(data)

@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from hal.gantry.protocol import (
+from sagabot.hal.gantry.protocol import (
     ALARMS,
     ERRORS,
     CharacterCounter,

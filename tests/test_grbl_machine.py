@@ -7,14 +7,20 @@ import math
 
 import pytest
 
-from hal.emulator.machine import (
+from sagabot.hal.emulator.machine import (
     AXIS_DEFAULTS,
     ROTARY,
     Faults,
     GrblMachine,
     MachineSettings,
 )
-from hal.gantry.protocol import FEED_HOLD, JOG_CANCEL, SOFT_RESET, STATUS_QUERY, parse_status
+from sagabot.hal.gantry.protocol import (
+    FEED_HOLD,
+    JOG_CANCEL,
+    SOFT_RESET,
+    STATUS_QUERY,
+    parse_status,
+)
 
 #: Reply times fixed, so that tests can count milliseconds.
 FIXED = {"line_time": (0.002, 0.002), "report_time": (0.001, 0.001)}

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hal.api import Backend, Sensors
-from hal.sim import SimBackend
+from sagabot.hal.api import Backend, Sensors
+from sagabot.hal.sim import SimBackend
 
 
 class FlakyStop(Backend):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hal.conformance import BackendConformance
-from hal.sim import SimBackend
+from sagabot.hal.conformance import BackendConformance
+from sagabot.hal.sim import SimBackend
 
 
 class TestSimConformance(BackendConformance):
@@ -37,7 +37,7 @@ def test_bad_seeds_are_refused(seeds):
 
 
 def test_step_before_reset_is_an_error():
-    from hal.api import HalError
+    from sagabot.hal.api import HalError
 
     with SimBackend(1) as robot, pytest.raises(HalError, match="reset"):
         robot.step()
@@ -71,7 +71,7 @@ def test_camera_mode_reads_as_ray_mode_at_the_centre():
 
 
 def test_a_diverging_simulation_is_a_fault_not_a_silent_reset(tmp_path, monkeypatch):
-    from hal.api import HalFault
+    from sagabot.hal.api import HalFault
 
     monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working dir
     with SimBackend(3) as robots:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evolution.lcs import lcs_row, lcs_table_reference
+from sagabot.evolution.saga.lcs import lcs_row, lcs_table_reference
 
 
 def test_reference_gives_the_textbook_answer():

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from model import noise
-from model.config import WorldConfig
-from model.mjcf import WHISKER_ANGLES, build_mjcf
-from scripts.cli import main
+from sagabot.cli import main
+from sagabot.model import noise
+from sagabot.model.mjcf import WHISKER_ANGLES, build_mjcf
+from sagabot.model.params import WorldParams
 
 
 def test_exported_model_loads_standalone(tmp_path, capsys):
@@ -23,7 +23,7 @@ def test_exported_model_loads_standalone(tmp_path, capsys):
 
 def test_body_and_arena_have_the_papers_dimensions():
     scale = 0.01
-    model = mujoco.MjModel.from_xml_string(build_mjcf(WorldConfig(scale=scale)))
+    model = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=scale)))
     radius, half_height = model.geom("chassis").size[:2] / scale
     assert (radius, 2 * half_height) == pytest.approx((2.0, 4.0))
     walls = [i for i in range(model.ngeom) if model.geom(i).name.startswith("wall")]
@@ -46,8 +46,8 @@ def test_whiskers_point_out_at_the_papers_angles():
 
 
 def test_scale_is_configurable():
-    small = mujoco.MjModel.from_xml_string(build_mjcf(WorldConfig(scale=0.01)))
-    large = mujoco.MjModel.from_xml_string(build_mjcf(WorldConfig(scale=0.05)))
+    small = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=0.01)))
+    large = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=0.05)))
     assert large.geom("chassis").size[0] == pytest.approx(5 * small.geom("chassis").size[0])
 
 
@@ -67,4 +67,4 @@ def test_noise_is_zero_mean_bounded_and_counter_addressed():
 )
 def test_bad_world_config_is_refused(field, value):
     with pytest.raises(ValueError, match=field):
-        WorldConfig(**{field: value})
+        WorldParams(**{field: value})

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evolution.mutation import mutate_bits, per_genotype_rate
+from sagabot.evolution.saga.mutation import mutate_bits, per_genotype_rate
 
 
 def test_mean_number_of_flips_is_rate_times_length():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evolution.network import (
+from sagabot.evolution.controller.network import (
     EXCITATORY,
     FIRST_HIDDEN,
     FIRST_OUTPUT,
@@ -122,7 +122,7 @@ def test_a_network_behaves_the_same_in_any_batch():
 
 def test_network_json_round_trips():
     net = Network(2, [(0, 13, EXCITATORY), (12, 8, INHIBITORY)])
-    assert Network.from_json(net.to_json()) == net
+    assert Network.from_dict(net.to_dict()) == net
 
 
 @pytest.mark.parametrize(

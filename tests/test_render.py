@@ -11,8 +11,8 @@ import pytest
 from matplotlib.figure import Figure
 
 # model.render before model.world: it sets MUJOCO_GL=egl before mujoco is first imported.
-from model import render
-from model.render import (
+from sagabot.model import render
+from sagabot.model.render import (
     TopView,
     TrialRecorder,
     TrialRenderer,
@@ -20,7 +20,7 @@ from model.render import (
     write_trial_frame,
     write_trial_video,
 )
-from model.world import World
+from sagabot.model.world import World
 
 START = (-12.0, 0.0, 0.0)
 STEPS = 15

@@ -6,25 +6,25 @@ import cv2
 import numpy as np
 import pytest
 
-from evolution.config import ExperimentConfig, to_toml
-from evolution.evaluate import TrialConditions, draw_trials, evaluate
-from evolution.fitness import FitnessParams
-from evolution.genotype import random_genotype
-from evolution.replay import load_genotype, replay
-from scripts.cli import main
+from sagabot.cli import main
+from sagabot.evolution.config import ExperimentConfig, to_toml
+from sagabot.evolution.controller.genotype import random_genotype
+from sagabot.evolution.evaluate import TrialParams, draw_trials, evaluate
+from sagabot.evolution.replay import load_genotype, replay
+from sagabot.evolution.task import FitnessParams
 
 
 @pytest.fixture
 def genotype_file(tmp_path):
     genotype = random_genotype(np.random.default_rng(5))
     path = tmp_path / "genotype.json"
-    path.write_text(json.dumps(genotype.to_json()))
+    path.write_text(json.dumps(genotype.to_dict()))
     return genotype, path
 
 
 def test_replay_scores_as_evaluation_does_and_writes_its_figures(genotype_file, tmp_path):
     genotype, path = genotype_file
-    conditions = TrialConditions(trials=2, steps=20)
+    conditions = TrialParams(trials=2, steps=20)
     made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
     draws = draw_trials(np.random.default_rng(3), 1, conditions)
     np.testing.assert_allclose(made.scores, evaluate([genotype], draws, steps=20)[0])
@@ -41,7 +41,7 @@ def test_replay_and_evaluation_score_with_the_runs_fitness(genotype_file, tmp_pa
     genotype, path = genotype_file
     fitness = FitnessParams(s=4.0)
     (path.parent / "config.toml").write_text(to_toml(ExperimentConfig(fitness=fitness)))
-    conditions = TrialConditions(trials=2, steps=20)
+    conditions = TrialParams(trials=2, steps=20)
     made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
     draws = draw_trials(np.random.default_rng(3), 1, conditions)
     evaluated = evaluate([genotype], draws, steps=20, fitness=fitness)[0]

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hal.api import HalTimeout
-from hal.emulator.mjpeg import MjpegServer
-from hal.gantry.framegrab import FrameGrabber
+from sagabot.hal.api import HalTimeout
+from sagabot.hal.emulator.mjpeg import MjpegServer
+from sagabot.hal.gantry.framegrab import FrameGrabber
 from tests.gantry_rig import CONFIG, connect, emulated_gantry
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,7 +79,7 @@ def test_a_grabber_clock_that_jumps_past_dead_after_does_not_condemn_a_working_c
 GRABBER_SCRIPT = textwrap.dedent(
     """
     import sys
-    from hal.gantry.framegrab import FrameGrabber
+    from sagabot.hal.gantry.framegrab import FrameGrabber
 
     with FrameGrabber(sys.argv[1], read_timeout=0.5, stall_timeout=0.5, dead_after=1.0) as g:
         g.read(timeout=5.0)
@@ -123,7 +123,7 @@ def test_a_transfer_whose_process_was_stopped_carries_on_when_continued(tmp_path
     with emulated_gantry() as (emulator, camera):
         calibration = camera.calibration.save(tmp_path / "camera.toml")
         run = subprocess.Popen(
-            [sys.executable, "-m", "scripts.cli", "transfer", str(EVOLVED),
+            [sys.executable, "-m", "sagabot.cli", "transfer", str(EVOLVED),
              "--port", emulator.port, "--camera", camera.url, "--calibration", str(calibration),
              "--start", "15,3,2", "--steps", "30", "--no-compare", "--out", str(tmp_path / "out"),
              # Time for the camera stream to be reopened after the stop on a busy computer.

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evolution.selection import rank_weights, select_parents
+from sagabot.evolution.saga.selection import rank_weights, select_parents
 
 
 def test_best_is_pressure_times_as_likely_as_the_median():

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hal.sim import SimBackend
-from model.config import ARENA_RADIUS, EYE_HEIGHT, ROBOT_RADIUS, WorldConfig
-from model.eyes import SAMPLE_OFFSETS
+from sagabot.hal.sim import SimBackend
+from sagabot.model.eyes import SAMPLE_OFFSETS
+from sagabot.model.params import ARENA_RADIUS, EYE_HEIGHT, ROBOT_RADIUS, WorldParams
 
 # The wall is 36 flat panels tangent to the circle of radius 20: a sample whose wall hit lies
 # closer than this to the wall's bottom or top edge is too close to call against a true circle.
@@ -33,7 +33,7 @@ def hand_value(pose, mount, accept, wall_height, *, eye="left"):
 
 
 def read_photo(pose, mount, accept, wall_height):
-    config = WorldConfig(motor_noise=0.0, motion_noise=0.0)
+    config = WorldParams(motor_noise=0.0, motion_noise=0.0)
     with SimBackend(1, config=config) as robot:
         robot.set_eyes([mount], [accept])
         robot.reset([pose], wall_heights=wall_height)

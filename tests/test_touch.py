@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from hal.api import TACTILE_ORDER
-from hal.sim import SimBackend
-from model.config import WorldConfig
+from sagabot.hal.api import TACTILE_ORDER
+from sagabot.hal.sim import SimBackend
+from sagabot.model.params import WorldParams
 
 FB, BB, FRW, BRW, BLW, FLW = range(6)
 
 
 def drive_log(pose, motors, steps, wall_height=15.0):
     """The tactile reading after each of ``steps`` steps under constant ``motors``."""
-    with SimBackend(1, config=WorldConfig(motor_noise=0.0, motion_noise=0.0)) as robot:
+    with SimBackend(1, config=WorldParams(motor_noise=0.0, motion_noise=0.0)) as robot:
         robot.reset([pose], wall_heights=wall_height)
         robot.drive([motors])
         log = []

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.transfer import transfer
-from hal.api import HalError
-from hal.gantry.framegrab import FrameGrabber
-from hal.sim import SimBackend
+from sagabot.evolution.transfer import transfer
+from sagabot.hal.api import HalError
+from sagabot.hal.gantry.framegrab import FrameGrabber
+from sagabot.hal.sim import SimBackend
 from tests.children import child
 from tests.gantry_rig import connect, emulated_gantry, quick_grabber, wait_stopped
 
@@ -153,7 +153,7 @@ def test_a_start_outside_the_arena_is_refused_before_anything_moves(tmp_path):
 def _sagabot(*args, **kwargs):
     env = {**os.environ, "MUJOCO_GL": "egl"}
     return subprocess.Popen(
-        [sys.executable, "-m", "scripts.cli", *args], env=env, text=True,
+        [sys.executable, "-m", "sagabot.cli", *args], env=env, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, **kwargs,
     )  # fmt: skip
 
@@ -211,7 +211,7 @@ def _run_beside(emulator, tmp_path, root):
 def test_bad_command_lines_get_one_clear_error_and_nothing_is_written(
     argv, words, tmp_path, capsys, monkeypatch
 ):
-    from scripts.cli import main
+    from sagabot.cli import main
 
     monkeypatch.chdir(tmp_path)
     assert main([*argv, "--out", str(tmp_path / "out")]) == 2

@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.fitness import FitnessParams
-from evolution.replay import load_genotype
-from evolution.transfer import run_controller
-from evolution.trial import TRACE_COLUMNS
-from hal.api import HalError
-from hal.sim import SimBackend
+from sagabot.evolution.replay import load_genotype
+from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.transfer import run_controller
+from sagabot.evolution.trial import TRACE_COLUMNS
+from sagabot.hal.api import HalError
+from sagabot.hal.sim import SimBackend
 
 ROOT = Path(__file__).resolve().parent.parent
 EVOLVED = ROOT / "examples" / "evolved"
@@ -51,7 +51,7 @@ def test_a_killed_transfer_keeps_every_completed_step_and_no_partial_row(tmp_pat
     argv += ["--steps", "100000", "--out", str(out)]  # far more than it runs before the kill
     printed, seen = [], 0
     with subprocess.Popen(
-        [sys.executable, "-m", "scripts.cli", *argv],
+        [sys.executable, "-m", "sagabot.cli", *argv],
         cwd=ROOT,
         env={**os.environ, "MUJOCO_GL": "egl"},
         text=True,

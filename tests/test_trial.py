@@ -6,17 +6,17 @@ import cv2
 import numpy as np
 import pytest
 
-from evolution import handwritten
-from evolution.fitness import PAPER_FITNESS, FitnessParams, pose_scores
-from evolution.trial import (
+from sagabot.cli import main
+from sagabot.evolution.controller import handwritten
+from sagabot.evolution.task import PAPER_FITNESS, FitnessParams, pose_scores
+from sagabot.evolution.trial import (
     NEAR_WALL_RADII,
     TRACE_COLUMNS,
     best_attainable_scores,
     near_wall_poses,
     run_trial,
 )
-from hal.sim import SimBackend
-from scripts.cli import main
+from sagabot.hal.sim import SimBackend
 
 
 def test_staying_at_the_centre_scores_100_and_at_the_wall_nothing():

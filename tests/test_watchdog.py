@@ -4,7 +4,7 @@ import threading
 
 import pytest
 
-from hal.gantry.watchdog import Watchdog
+from sagabot.hal.gantry.watchdog import Watchdog
 
 
 class Clock:

@@ -20,8 +20,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-from evolution.transfer import transfer
-from hal.emulator.machine import MachineSettings
+from sagabot.evolution.transfer import transfer
+from sagabot.hal.emulator.machine import MachineSettings
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry
 
 EVOLVED = Path(__file__).resolve().parent.parent / "examples" / "evolved"

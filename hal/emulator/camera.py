@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
-from hal.emulator.mjpeg import MjpegServer
-from hal.emulator.pty import GrblEmulator
-from hal.gantry.calibration import Calibration, HeadCamera
-from hal.gantry.config import GantryConfig
-from model.config import WorldConfig
+from sagabot.hal.emulator.mjpeg import MjpegServer
+from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.gantry.calibration import Calibration, HeadCamera
+from sagabot.hal.gantry.config import GantryConfig
+from sagabot.model.params import WorldParams
 
 DEFAULT_FPS = 30.0
 
@@ -46,7 +46,7 @@ class EmulatedCamera:
         port: int = 0,
         freeze_after: float | None = None,
         die_after: float | None = None,
-        world: WorldConfig | None = None,
+        world: WorldParams | None = None,
     ) -> None:
         self.emulator = emulator
         self.config = config or GantryConfig()
@@ -57,7 +57,7 @@ class EmulatedCamera:
                 f"{pan} (mapping.pan_axis): a 3-axis machine turns the pan with Z"
             )
         self.calibration = calibration or Calibration.emulated()
-        self.world = world or WorldConfig()
+        self.world = world or WorldParams()
         self.freeze_after, self.die_after = freeze_after, die_after
         self._stop = threading.Event()
         self._render = threading.Condition()

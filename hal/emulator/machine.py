@@ -52,7 +52,7 @@ import random
 import re
 from collections.abc import Callable
 
-from hal.gantry.protocol import (
+from sagabot.hal.gantry.protocol import (
     ALARMS,
     CRITICAL_ALARMS,
     CYCLE_START,

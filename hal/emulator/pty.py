@@ -19,7 +19,7 @@ import threading
 import time
 import tty
 
-from hal.emulator.machine import Faults, GrblMachine, MachineSettings
+from sagabot.hal.emulator.machine import Faults, GrblMachine, MachineSettings
 
 #: The longest the thread sleeps between advancing the machine, seconds: what waits on motion
 #: (an answer held back by a full planner, the end of a jog cancel) comes at most this late.

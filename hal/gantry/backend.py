@@ -41,19 +41,19 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
-from hal.checks import checked_poses
-from hal.gantry import protocol
-from hal.gantry.calibration import Calibration, CalibrationError, photo_from_frame
-from hal.gantry.config import STOPPING_MARGIN, WATCHDOG_LIMIT, GantryConfig
-from hal.gantry.kinematics import touch, wrap_angle
-from hal.gantry.link import GrblLink
-from hal.gantry.motion import jog_lines, plan_step
-from hal.gantry.watchdog import Watchdog
-from model.config import MAX_CENTRE_DISTANCE, WorldConfig
+from sagabot.hal.api import Backend, HalError, HalFault, HalTimeout, Sensors
+from sagabot.hal.checks import checked_poses
+from sagabot.hal.gantry import protocol
+from sagabot.hal.gantry.calibration import Calibration, CalibrationError, photo_from_frame
+from sagabot.hal.gantry.config import STOPPING_MARGIN, WATCHDOG_LIMIT, GantryConfig
+from sagabot.hal.gantry.kinematics import touch, wrap_angle
+from sagabot.hal.gantry.link import GrblLink
+from sagabot.hal.gantry.motion import jog_lines, plan_step
+from sagabot.hal.gantry.watchdog import Watchdog
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WorldParams
 
 if TYPE_CHECKING:
-    from hal.gantry.framegrab import Frame, FrameGrabber
+    from sagabot.hal.gantry.framegrab import Frame, FrameGrabber
 
 log = logging.getLogger(__name__)
 
@@ -109,16 +109,16 @@ class GantryBackend(Backend):
         camera: FrameGrabber | int | str,
         calibration: Calibration | str | os.PathLike[str],
         config: GantryConfig | None = None,
-        world: WorldConfig | None = None,
+        world: WorldParams | None = None,
         camera_timeout: float = CAMERA_TIMEOUT,
     ) -> None:
         super().__init__(1)
         self.config = GantryConfig() if config is None else config
-        self.world = WorldConfig() if world is None else world
+        self.world = WorldParams() if world is None else world
         if not isinstance(self.config, GantryConfig):
             raise ValueError(f"config must be a GantryConfig, got {type(config).__name__}")
-        if not isinstance(self.world, WorldConfig):
-            raise ValueError(f"world must be a WorldConfig, got {type(world).__name__}")
+        if not isinstance(self.world, WorldParams):
+            raise ValueError(f"world must be a WorldParams, got {type(world).__name__}")
         if not camera_timeout > 0:
             raise ValueError(f"camera_timeout must be > 0 seconds, got {camera_timeout!r}")
         if not isinstance(calibration, Calibration):
@@ -297,7 +297,7 @@ class GantryBackend(Backend):
         ]
 
     def _camera(self, camera: FrameGrabber | int | str) -> None:
-        from hal.gantry.framegrab import FrameGrabber
+        from sagabot.hal.gantry.framegrab import FrameGrabber
 
         if isinstance(camera, FrameGrabber):
             self._grabber = camera

@@ -41,9 +41,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from model import eyes
-from model.atomic import write_text
-from model.camera import (
+from sagabot.files.atomic import write_text
+from sagabot.files.config import load_toml
+from sagabot.model import eyes
+from sagabot.model.camera import (
     EYE_CAMERAS,
     WHITE_THRESHOLD,
     Intrinsics,
@@ -52,9 +53,8 @@ from model.camera import (
     project,
     sample_pixels,
 )
-from model.config import ARENA_RADIUS, EYE_HEIGHT, WALL_HEIGHT, WorldConfig
-from model.mjcf import build_mjcf, set_wall_height
-from model.tomlfile import load_toml
+from sagabot.model.mjcf import build_mjcf, set_wall_height
+from sagabot.model.params import ARENA_RADIUS, EYE_HEIGHT, WALL_HEIGHT, WorldParams
 
 #: Pixels a sample must keep from the edge of its view's crop.
 EDGE_MARGIN_PX = 1.0
@@ -346,19 +346,19 @@ class HeadCamera:
 
     Args:
       calibration: the frame's views.
-      config: the world (its scale); defaults to :class:`WorldConfig`.
+      config: the world (its scale); defaults to :class:`WorldParams`.
       wall_height: the arena's wall height, arena units.
     """
 
     def __init__(
         self,
         calibration: Calibration,
-        config: WorldConfig | None = None,
+        config: WorldParams | None = None,
         *,
         wall_height: float = WALL_HEIGHT,
     ) -> None:
         self.calibration = calibration
-        self.config = WorldConfig() if config is None else config
+        self.config = WorldParams() if config is None else config
         tiles = {view.crop[2:] for view in calibration.views}
         if len(tiles) != 1:
             raise CalibrationError(f"every view must have one crop size to render, got {tiles}")

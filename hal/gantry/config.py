@@ -17,9 +17,9 @@ import os
 
 import numpy as np
 
-from hal.gantry.protocol import MACHINE_AXES, PAN_AXES
-from model.config import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
-from model.tomlfile import load_toml
+from sagabot.files.config import load_toml
+from sagabot.hal.gantry.protocol import MACHINE_AXES, PAN_AXES
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
@@ -38,7 +38,7 @@ class GantryConfigError(ValueError):
 
 
 @dataclasses.dataclass(frozen=True)
-class SerialSettings:
+class SerialParams:
     baud: int = 115200
     rx_buffer: int = 128
     """The device's receive buffer, bytes (128 on GRBL, 1024 on grblHAL)."""
@@ -52,7 +52,7 @@ class SerialSettings:
 
 
 @dataclasses.dataclass(frozen=True)
-class Mapping:
+class MappingParams:
     scale: float = 5.0
     """Millimetres of machine travel per arena unit."""
     origin: tuple[float, float] = (200.0, 200.0)
@@ -99,7 +99,7 @@ class Mapping:
 
 
 @dataclasses.dataclass(frozen=True)
-class Travel:
+class TravelParams:
     """Our own soft limits, machine coordinates: no target outside them is ever sent."""
 
     x: tuple[float, float] = (0.0, 400.0)
@@ -117,7 +117,7 @@ class Travel:
 
 
 @dataclasses.dataclass(frozen=True)
-class Motion:
+class MotionParams:
     control_dt: float = 0.1
     """Seconds per control timestep, paced by the wall clock (the simulator's)."""
     jogs_per_step: int = 4
@@ -140,10 +140,10 @@ class Motion:
 
 @dataclasses.dataclass(frozen=True)
 class GantryConfig:
-    serial: SerialSettings = SerialSettings()
-    mapping: Mapping = Mapping()
-    travel: Travel = Travel()
-    motion: Motion = Motion()
+    serial: SerialParams = SerialParams()
+    mapping: MappingParams = MappingParams()
+    travel: TravelParams = TravelParams()
+    motion: MotionParams = MotionParams()
     wall_height: float = WALL_HEIGHT
     """The physical arena's wall height, arena units (the gantry cannot change it)."""
 
@@ -164,10 +164,10 @@ class GantryConfig:
     @classmethod
     def from_dict(cls, data: dict) -> GantryConfig:
         sections = {
-            "serial": SerialSettings,
-            "mapping": Mapping,
-            "travel": Travel,
-            "motion": Motion,
+            "serial": SerialParams,
+            "mapping": MappingParams,
+            "travel": TravelParams,
+            "motion": MotionParams,
             "arena": None,
         }
         unknown = sorted(set(data) - set(sections))

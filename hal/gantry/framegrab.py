@@ -57,7 +57,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-from hal.api import BackendClosed, HalFault, HalTimeout
+from sagabot.hal.api import BackendClosed, HalFault, HalTimeout
 
 logger = logging.getLogger(__name__)
 

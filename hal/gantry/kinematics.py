@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.config import ARENA_RADIUS, MAX_CENTRE_DISTANCE, ROBOT_RADIUS, WorldConfig
-from model.mjcf import WHISKER_ANGLES
+from sagabot.model.mjcf import WHISKER_ANGLES
+from sagabot.model.params import ARENA_RADIUS, MAX_CENTRE_DISTANCE, ROBOT_RADIUS, WorldParams
 
 # The order of Sensors.tactile: FB, BB, then the whiskers.
 _WHISKERS = ("FRW", "BRW", "BLW", "FLW")
@@ -25,13 +25,13 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     return np.angle(np.exp(1j * np.asarray(angle)))
 
 
-def yaw_rate(motors: np.ndarray, config: WorldConfig) -> np.ndarray:
+def yaw_rate(motors: np.ndarray, config: WorldParams) -> np.ndarray:
     """(N,) turning rates, radians per second (counter-clockwise), of (N, 2) wheel commands."""
     speeds = np.clip(motors, -1.0, 1.0) * config.top_speed
     return (speeds[:, 1] - speeds[:, 0]) / config.wheel_base
 
 
-def step_pose(poses: np.ndarray, motors: np.ndarray, dt: float, config: WorldConfig) -> np.ndarray:
+def step_pose(poses: np.ndarray, motors: np.ndarray, dt: float, config: WorldParams) -> np.ndarray:
     """(N, 3) poses after ``dt`` seconds under (N, 2) wheel commands, kept inside the arena."""
     forward = np.clip(motors, -1.0, 1.0).mean(axis=1) * config.top_speed
     turn = yaw_rate(motors, config)
@@ -57,7 +57,7 @@ def keep_inside(poses: np.ndarray, max_distance: float = MAX_CENTRE_DISTANCE) ->
     return np.column_stack([poses[:, 0] * scale, poses[:, 1] * scale, poses[:, 2]])
 
 
-def touch(poses: np.ndarray, config: WorldConfig) -> np.ndarray:
+def touch(poses: np.ndarray, config: WorldParams) -> np.ndarray:
     """(N, 6) uint8 bumpers and whiskers from (N, 3) poses: a whisker is on when its tip lies
     beyond the wall; a bumper when the body touches the wall within the bumper's arc."""
     x, y, heading = poses[:, 0], poses[:, 1], poses[:, 2]

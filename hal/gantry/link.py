@@ -27,9 +27,9 @@ from collections.abc import Callable
 
 import serial
 
-from hal.api import HalError, HalFault, HalTimeout
-from hal.gantry import protocol
-from hal.gantry.config import SerialSettings
+from sagabot.hal.api import HalError, HalFault, HalTimeout
+from sagabot.hal.gantry import protocol
+from sagabot.hal.gantry.config import SerialParams
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +69,7 @@ class GrblLink:
     def __init__(
         self,
         port: str,
-        settings: SerialSettings,
+        settings: SerialParams,
         *,
         on_fault: Callable[[], None],
         on_status: Callable[[protocol.Status], None] = lambda status: None,

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.api import HalError
-from hal.gantry import protocol
-from hal.gantry.config import GantryConfig
-from hal.gantry.kinematics import step_pose, yaw_rate
-from model.config import WorldConfig
+from sagabot.hal.api import HalError
+from sagabot.hal.gantry import protocol
+from sagabot.hal.gantry.config import GantryConfig
+from sagabot.hal.gantry.kinematics import step_pose, yaw_rate
+from sagabot.model.params import WorldParams
 
 
 def plan_step(
@@ -20,7 +20,7 @@ def plan_step(
     motors: np.ndarray,
     *,
     config: GantryConfig,
-    world: WorldConfig,
+    world: WorldParams,
 ) -> tuple[np.ndarray, float, np.ndarray]:
     """The machine targets of one control timestep: no I/O, so that it can be fuzzed.
 

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.evaluate import TrialDraws
-from evolution.executor import evaluate_chunk
-from evolution.fitness import FitnessParams
-from evolution.genotype import Genotype
-from evolution.network import NetworkParams
+from sagabot.evolution.controller.genotype import Genotype
+from sagabot.evolution.controller.network import NetworkParams
+from sagabot.evolution.evaluate import TrialDraws
+from sagabot.evolution.executors.local import evaluate_chunk
+from sagabot.evolution.task import FitnessParams
 
 #: Individuals per Ray task: 15 x 8 trials = 120 robots, about a second of work, far above
 #: Ray's per-task overhead of about a millisecond.
@@ -121,7 +121,7 @@ class RayExecutor:
         starts = range(0, len(genotypes), self.chunk)
         futures = [
             self._actors[i % len(self._actors)].evaluate.remote(
-                [g.to_json() for g in genotypes[start : start + self.chunk]],
+                [g.to_dict() for g in genotypes[start : start + self.chunk]],
                 draws.chunk(start, start + self.chunk),
                 steps,
                 params,

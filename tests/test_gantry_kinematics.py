@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from hal.gantry.kinematics import step_pose, touch
-from hal.sim import SimBackend
-from model.config import MAX_CENTRE_DISTANCE, WorldConfig
+from sagabot.hal.gantry.kinematics import step_pose, touch
+from sagabot.hal.sim import SimBackend
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WorldParams
 
-CONFIG = WorldConfig()
+CONFIG = WorldParams()
 DT = CONFIG.control_dt
 
 
@@ -58,7 +58,7 @@ def test_touch_agrees_with_the_simulated_whiskers_and_bumpers():
     # Pressed against the wall forwards and backwards, alongside it, and free in the middle.
     poses = np.array([[14.0, 0.0, 0.0], [14.0, 0.0, np.pi], [0.0, 0.0, 0.0], [0.0, 14.0, 0.0]])
     motors = np.array([[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [0.0, 0.0]])
-    with SimBackend(4, config=WorldConfig(motor_noise=0.0, motion_noise=0.0)) as robots:
+    with SimBackend(4, config=WorldParams(motor_noise=0.0, motion_noise=0.0)) as robots:
         robots.reset(poses)
         robots.drive(motors)
         for _ in range(10):

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from model import noise
+from sagabot.model import noise
 
 N_TACTILE = 6
 N_PHOTO = 2
@@ -107,12 +107,12 @@ class Network:
     def n_units(self) -> int:
         return FIRST_HIDDEN + self.n_hidden
 
-    def to_json(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """Plain data: ``{"n_hidden": int, "links": [[source, target, kind], ...]}``."""
         return {"n_hidden": int(self.n_hidden), "links": self.links.tolist()}
 
     @classmethod
-    def from_json(cls, data: dict[str, object]) -> Network:
+    def from_dict(cls, data: dict[str, object]) -> Network:
         return cls(n_hidden=int(data["n_hidden"]), links=np.array(data["links"], dtype=np.int64))
 
     def __eq__(self, other: object) -> bool:

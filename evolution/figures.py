@@ -9,8 +9,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from evolution.saga import GenerationStats
-from model.atomic import atomic_path
+from sagabot.evolution.saga.generation import GenerationStats
+from sagabot.files.atomic import atomic_path
 
 FIGURE_SIZE = (7.0, 4.0)
 DPI = 110

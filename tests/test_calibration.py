@@ -17,7 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; no displ
 import numpy as np
 import pytest
 
-from hal.gantry.calibration import (
+from sagabot.hal.gantry.calibration import (
     Calibration,
     CalibrationError,
     HeadCamera,
@@ -25,10 +25,16 @@ from hal.gantry.calibration import (
     photo_from_frame,
     view_rotation,
 )
-from hal.sim import SimBackend
-from model import eyes
-from model.camera import Intrinsics
-from model.config import ACCEPT_RANGE, ARENA_RADIUS, EYE_HEIGHT, MAX_CENTRE_DISTANCE, MOUNT_RANGE
+from sagabot.hal.sim import SimBackend
+from sagabot.model import eyes
+from sagabot.model.camera import Intrinsics
+from sagabot.model.params import (
+    ACCEPT_RANGE,
+    ARENA_RADIUS,
+    EYE_HEIGHT,
+    MAX_CENTRE_DISTANCE,
+    MOUNT_RANGE,
+)
 
 ONE_LEVEL = 1.0 / eyes.SAMPLES
 #: Random head poses of the camera-path check; each gives two photoreceptor readings.

@@ -31,7 +31,7 @@ ACCEPT_RANGE = (math.pi / 36.0, math.pi / 2.0)
 
 
 @dataclasses.dataclass(frozen=True)
-class WorldConfig:
+class WorldParams:
     """The physical world's parameters. Arena units, radians, seconds."""
 
     scale: float = 0.01
@@ -88,34 +88,34 @@ class WorldConfig:
             if isinstance(value, bool) or not (
                 isinstance(value, int | float) and math.isfinite(value) and value > 0
             ):
-                raise ValueError(f"WorldConfig.{name} must be a positive number, got {value!r}")
+                raise ValueError(f"WorldParams.{name} must be a positive number, got {value!r}")
         if isinstance(self.substeps, bool) or not (
             isinstance(self.substeps, int) and self.substeps >= 1
         ):
-            raise ValueError(f"WorldConfig.substeps must be an integer >= 1, got {self.substeps!r}")
+            raise ValueError(f"WorldParams.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0 <= value <= 1):
-                raise ValueError(f"WorldConfig.{name} must be in [0, 1], got {value!r}")
+                raise ValueError(f"WorldParams.{name} must be in [0, 1], got {value!r}")
         if isinstance(self.wall_segments, bool) or not (
             isinstance(self.wall_segments, int) and self.wall_segments >= 16
         ):
             raise ValueError(
-                f"WorldConfig.wall_segments must be an integer >= 16, got {self.wall_segments!r}"
+                f"WorldParams.wall_segments must be an integer >= 16, got {self.wall_segments!r}"
             )
         if self.wall_height_max < WALL_HEIGHT_RANGE[0]:
             raise ValueError(
-                f"WorldConfig.wall_height_max must be >= {WALL_HEIGHT_RANGE[0]:g}, "
+                f"WorldParams.wall_height_max must be >= {WALL_HEIGHT_RANGE[0]:g}, "
                 f"got {self.wall_height_max!r}"
             )
         if self.wheel_base >= 2 * ROBOT_RADIUS:
             raise ValueError(
-                f"WorldConfig.wheel_base must be below the body diameter {2 * ROBOT_RADIUS}, "
+                f"WorldParams.wheel_base must be below the body diameter {2 * ROBOT_RADIUS}, "
                 f"got {self.wheel_base!r}"
             )
         if not 0 < self.bumper_half_arc < math.pi / 2:
             raise ValueError(
-                f"WorldConfig.bumper_half_arc must be in (0, pi/2), got {self.bumper_half_arc!r}"
+                f"WorldParams.bumper_half_arc must be in (0, pi/2), got {self.bumper_half_arc!r}"
             )
 
     @property

@@ -25,11 +25,11 @@ from typing import Protocol, Self
 
 import numpy as np
 
-from evolution.evaluate import TrialDraws, evaluate
-from evolution.fitness import FitnessParams
-from evolution.genotype import Genotype
-from evolution.network import NetworkParams
-from hal.sim import SimBackend
+from sagabot.evolution.controller.genotype import Genotype
+from sagabot.evolution.controller.network import NetworkParams
+from sagabot.evolution.evaluate import TrialDraws, evaluate
+from sagabot.evolution.task import FitnessParams
+from sagabot.hal.sim import SimBackend
 
 
 def _follow_parent(parent: int) -> None:
@@ -55,7 +55,7 @@ def evaluate_chunk(
     nthread: int,
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
-    individuals = [Genotype.from_json(g) for g in genotypes]
+    individuals = [Genotype.from_dict(g) for g in genotypes]
     n = len(individuals) * draws.seeds.shape[1]
     if n not in _WORLDS:
         _WORLDS[n] = SimBackend(n, nthread=nthread)
@@ -150,7 +150,7 @@ class LocalExecutor:
         futures = [
             self._pool.submit(
                 evaluate_chunk,
-                [g.to_json() for g in genotypes[start:stop]],
+                [g.to_dict() for g in genotypes[start:stop]],
                 draws.chunk(start, stop),
                 steps,
                 params,

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from model.config import MAX_CENTRE_DISTANCE
+from sagabot.model.params import MAX_CENTRE_DISTANCE
 
 #: *paper*: the scale factor s.
 SCALE = 16.0

@@ -17,10 +17,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evolution.crossover import TOKEN_BITS, one_point_crossover, saga_crossover
-from evolution.genotype import EYE_BITS, Genotype, decode_network
-from evolution.mutation import FLIPS_PER_GENOTYPE, mutate_bits, per_genotype_rate
-from evolution.selection import PRESSURE, select_parents
+from sagabot.evolution.controller.genotype import EYE_BITS, Genotype, decode_network
+from sagabot.evolution.saga.crossover import TOKEN_BITS, one_point_crossover, saga_crossover
+from sagabot.evolution.saga.mutation import FLIPS_PER_GENOTYPE, mutate_bits, per_genotype_rate
+from sagabot.evolution.saga.selection import PRESSURE, select_parents
 
 POPULATION = 60
 ELITE = 1

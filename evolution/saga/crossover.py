@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution.lcs import lcs_row
+from sagabot.evolution.saga.lcs import lcs_row
 
 TOKEN_BITS = 8
 # Tokens up to this wide are packed into int64 with a marker bit above them; wider ones become

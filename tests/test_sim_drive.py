@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from hal.sim import SimBackend
-from model.config import WorldConfig
+from sagabot.hal.sim import SimBackend
+from sagabot.model.params import WorldParams
 
-QUIET = WorldConfig(motor_noise=0.0, motion_noise=0.0)
+QUIET = WorldParams(motor_noise=0.0, motion_noise=0.0)
 
 
 def run(motors, steps, pose=(0.0, 0.0, 0.0), config=QUIET):
@@ -50,7 +50,7 @@ def test_unequal_wheels_drive_an_arc():
 
 
 def test_wall_to_centre_at_full_speed_takes_15_to_20_timesteps():
-    poses = run((1.0, 1.0), 25, pose=(-16.0, 0.0, 0.0), config=WorldConfig())
+    poses = run((1.0, 1.0), 25, pose=(-16.0, 0.0, 0.0), config=WorldParams())
     arrived = int(np.argmax(poses[:, 0] >= 0.0))
     assert 15 <= arrived <= 20
 
@@ -69,6 +69,6 @@ def test_noise_scatters_robots_driving_the_same_commands():
 @pytest.mark.parametrize("scale", [0.002, 0.05, 1.0])
 def test_the_robot_moves_the_same_in_arena_units_at_any_scale(scale):
     reference = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5))
-    scaled = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5), config=WorldConfig(
+    scaled = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5), config=WorldParams(
         scale=scale, motor_noise=0.0, motion_noise=0.0))  # fmt: skip
     np.testing.assert_allclose(scaled, reference, atol=1e-3)

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from hal.api import Sensors
-from hal.gantry.kinematics import wrap_angle
+from sagabot.hal.api import Sensors
+from sagabot.hal.gantry.kinematics import wrap_angle
 
 #: Eye settings the controller was written for: eyes 30 degrees either side of the midline,
 #: 72 degrees acceptance angle (wide enough to see floor and ceiling across the arena).

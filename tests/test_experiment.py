@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
-from evolution.evaluate import draw_trials, evaluate
-from evolution.run import Experiment, RunError, start_states
-from scripts.cli import main
+from sagabot.cli import main
+from sagabot.evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
+from sagabot.evolution.evaluate import draw_trials, evaluate
+from sagabot.evolution.experiment import Experiment, RunError, start_states
 from tests.children import child
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,7 +135,7 @@ def test_resume_after_sigkill_ends_bit_identical(tmp_path):
     assert main([*args, "--out", str(whole)]) == 0
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     process = subprocess.Popen(
-        [sys.executable, "-m", "scripts.cli", *args, "--out", str(killed)],
+        [sys.executable, "-m", "sagabot.cli", *args, "--out", str(killed)],
         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     with child(process):
@@ -170,7 +170,7 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     args = ["evolve", "--generations", "50", *SMALL, "--out", str(run)]
     process = subprocess.Popen(
-        [sys.executable, "-m", "scripts.cli", *args],
+        [sys.executable, "-m", "sagabot.cli", *args],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     with child(process):

@@ -29,8 +29,8 @@ import math
 
 import numpy as np
 
-from evolution.network import FIRST_HIDDEN, Network
-from hal.api import ACCEPT_RANGE, MOUNT_RANGE
+from sagabot.evolution.controller.network import FIRST_HIDDEN, Network
+from sagabot.hal.api import ACCEPT_RANGE, MOUNT_RANGE
 
 EYE_BITS = 16
 FIELD_BITS = 8
@@ -80,12 +80,12 @@ class Genotype:
         """Length of the network chromosome, bits."""
         return int(self.network.size)
 
-    def to_json(self) -> dict[str, str]:
+    def to_dict(self) -> dict[str, str]:
         """Plain data: both chromosomes as strings of '0' and '1'."""
         return {"eyes": _bit_string(self.eyes), "network": _bit_string(self.network)}
 
     @classmethod
-    def from_json(cls, data: dict[str, str]) -> Genotype:
+    def from_dict(cls, data: dict[str, str]) -> Genotype:
         return cls(
             eyes=_parse_bits("eyes", data["eyes"]), network=_parse_bits("network", data["network"])
         )

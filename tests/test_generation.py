@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from evolution.genotype import random_genotype
-from evolution.saga import SagaParams, generation_stats, next_generation
+from sagabot.evolution.controller.genotype import random_genotype
+from sagabot.evolution.saga.generation import SagaParams, generation_stats, next_generation
 
 
 @pytest.fixture

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
-from evolution.evaluate import TrialDraws, draw_trials, fitness
-from evolution.executor import Executor, LocalExecutor
-from evolution.genotype import Genotype, decode, random_genotype
-from evolution.saga import GenerationStats, generation_stats, next_generation
-from model.atomic import write_text
+from sagabot.evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
+from sagabot.evolution.controller.genotype import Genotype, decode, random_genotype
+from sagabot.evolution.evaluate import TrialDraws, draw_trials, fitness
+from sagabot.evolution.executors.local import Executor, LocalExecutor
+from sagabot.evolution.saga.generation import GenerationStats, generation_stats, next_generation
+from sagabot.files.atomic import write_text
 
 CHECKPOINT = "checkpoint.json"
 CHECKPOINT_VERSION = 1
@@ -139,7 +139,7 @@ class Experiment:
                 states.append(
                     PopulationState(
                         generation=int(item["generation"]),
-                        genotypes=[Genotype.from_json(g) for g in item["genotypes"]],
+                        genotypes=[Genotype.from_dict(g) for g in item["genotypes"]],
                         rng=rng,
                         history=[GenerationStats(**h) for h in item["history"]],
                     )
@@ -168,7 +168,7 @@ class Experiment:
             "populations": [
                 {
                     "generation": s.generation,
-                    "genotypes": [g.to_json() for g in s.genotypes],
+                    "genotypes": [g.to_dict() for g in s.genotypes],
                     "rng": s.rng.bit_generator.state,
                     "history": [dataclasses.asdict(h) for h in s.history],
                 }
@@ -254,7 +254,7 @@ class Experiment:
         self, k: int, state: PopulationState, scores: np.ndarray, fit: np.ndarray
     ) -> None:
         individuals = [
-            {"fitness": float(f), "scores": s.tolist(), "length": len(g), **g.to_json()}
+            {"fitness": float(f), "scores": s.tolist(), "length": len(g), **g.to_dict()}
             for g, s, f in zip(state.genotypes, scores, fit, strict=True)
         ]
         path = self.directory / "populations" / f"p{k}" / f"g{state.generation:03d}.json"
@@ -274,9 +274,9 @@ class Experiment:
             "generation": state.generation,
             "fitness": float(fit[i]),
             "scores": scores[i].tolist(),
-            "genotype": genotype.to_json(),
+            "genotype": genotype.to_dict(),
             "eyes": dataclasses.asdict(eyes),
-            "network": network.to_json(),
+            "network": network.to_dict(),
         }
         write_text(self.directory / "best.json", json.dumps(self.best, indent=1))
 
@@ -288,7 +288,7 @@ class Experiment:
             for h in state.history:
                 writer.writerow([k, *(_csv_value(v) for v in dataclasses.astuple(h))])
         write_text(self.directory / "generations.csv", out.getvalue())
-        from evolution.plots import plot_fitness, plot_lengths
+        from sagabot.evolution.figures import plot_fitness, plot_lengths
 
         histories = [s.history for s in self.states]
         plot_fitness(self.directory / "fitness.png", histories)
