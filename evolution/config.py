@@ -17,9 +17,8 @@ import typing
 from pathlib import Path
 
 from sagabot.evolution.controller.network import NetworkParams
-from sagabot.evolution.evaluate import TrialParams
 from sagabot.evolution.saga.generation import SagaParams
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.task import FitnessParams, TrialParams
 
 VARYING = "varying"
 MIN_INITIAL_BITS = 112

@@ -30,9 +30,9 @@ import numpy as np
 
 from sagabot.evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
 from sagabot.evolution.controller.genotype import Genotype, decode, random_genotype
-from sagabot.evolution.evaluate import TrialDraws, draw_trials, fitness
 from sagabot.evolution.executors.local import Executor, LocalExecutor
 from sagabot.evolution.saga.generation import GenerationStats, generation_stats, next_generation
+from sagabot.evolution.task import Task, TrialDraws
 from sagabot.files.atomic import write_text
 
 CHECKPOINT = "checkpoint.json"
@@ -209,21 +209,21 @@ class Experiment:
         """Evaluate the current generation of every population, record it, breed the next."""
         start = time.perf_counter()
         c = self.config
-        draws = [draw_trials(s.rng, len(s.genotypes), c.trials) for s in self.states]
+        task = Task(c.trials, c.fitness)
+        draws = [task.draw(s.rng, len(s.genotypes)) for s in self.states]
         everyone = [g for s in self.states for g in s.genotypes]
         scores = self.executor.evaluate(
             everyone,
             _concatenate(draws),
-            steps=c.trials.steps,
+            task=task,
             params=c.network,
-            fitness=c.fitness,
             progress=self._progress,
         )
         p = c.saga.population
         lines = []
         for k, state in enumerate(self.states):
             own = scores[k * p : (k + 1) * p]
-            fit = fitness(own)
+            fit = task.worst(own)
             stats = generation_stats(state.generation, state.genotypes, fit)
             state.history.append(stats)
             self._write_generation(k, state, own, fit)
@@ -235,10 +235,10 @@ class Experiment:
         self._write_checkpoint()
         seconds = time.perf_counter() - start
         self._clear_progress()
+        populations = "  |  ".join(lines)
         self.report(
-            f"generation {self.generation:3d}/{c.run.generations}  " + "  |  ".join(lines)
-            + f"  ({seconds:.1f} s)"
-        )  # fmt: skip
+            f"generation {self.generation:3d}/{c.run.generations}  {populations}  ({seconds:.1f} s)"
+        )
 
     def _progress(self, t: int, steps: int) -> None:
         if sys.stderr.isatty():
@@ -258,8 +258,8 @@ class Experiment:
             for g, s, f in zip(state.genotypes, scores, fit, strict=True)
         ]
         path = self.directory / "populations" / f"p{k}" / f"g{state.generation:03d}.json"
-        write_text(path, json.dumps({"population": k, "generation": state.generation,
-                                     "individuals": individuals}))  # fmt: skip
+        table = {"population": k, "generation": state.generation, "individuals": individuals}
+        write_text(path, json.dumps(table))
 
     def _consider_best(
         self, k: int, state: PopulationState, scores: np.ndarray, fit: np.ndarray

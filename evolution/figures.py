@@ -1,31 +1,189 @@
-"""Figures of a run: fitness and genotype length per generation, per population."""
+"""Every figure of sagabot, in one style: trajectories as in the paper's Figure 1, unit activity
+as in its Figure 4, a transfer's two trajectories and their distance, and a run's fitness and
+genotype length per generation.
+
+Each is drawn on its own matplotlib Figure (pyplot's global state is never touched) and saved
+atomically at :data:`DPI`.
+"""
 
 from __future__ import annotations
 
+import os
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
 from matplotlib.ticker import MaxNLocator
 
+from sagabot.evolution.controller.network import unit_names
 from sagabot.evolution.saga.generation import GenerationStats
 from sagabot.files.atomic import atomic_path
+from sagabot.model.params import ARENA_RADIUS, ROBOT_RADIUS
+from sagabot.model.render import check_poses, check_positive, check_suffix
 
-FIGURE_SIZE = (7.0, 4.0)
+#: Dots per inch of every figure.
 DPI = 110
+#: Suffixes a figure may be written as (matplotlib picks the format from the suffix).
+SUFFIXES = (".png", ".pdf", ".svg")
+#: Sizes, inches: a run's curves, one arena (the paper's Figure 1), an arena beside a curve, and
+#: a transfer's arena alone (no simulator to compare with).
+CURVE_SIZE = (7.0, 4.0)
+TRAJECTORY_SIZE = 6.0
+TRANSFER_SIZE = (11.0, 5.0)
+TRANSFER_ALONE_SIZE = (5.5, 5.0)
+#: Activity figure: inches per row (one per signal) and for the axes' labels.
+ACTIVITY_WIDTH = 8.0
+ACTIVITY_ROW = 0.55
+ACTIVITY_MARGIN = 1.0
+#: Trajectory arrows (the robot, every few timesteps): shaft width as a fraction of the axes.
+ARROW_WIDTH = 0.004
+_ARROW_STYLE = {
+    "angles": "xy",
+    "scale_units": "xy",
+    "scale": 1.0,
+    "headwidth": 3.5,
+    "headlength": 4.0,
+    "headaxislength": 3.5,
+}
+#: Plot limits beyond the arena, arena units.
+PAD = 2.0
+#: A transfer's robot is drawn as an arrow every this many control timesteps.
+TRANSFER_ARROW_EVERY = 5
+#: Characters per line of a long title.
+TITLE_WIDTH = 70
 
 
-def _save(figure: Figure, path: Path) -> Path:
+def _save(figure: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write ``figure`` to ``path`` (its suffix one of SUFFIXES) atomically, at DPI."""
+    path = Path(path)
+    fmt = check_suffix(path, SUFFIXES, "plot")[1:]
     FigureCanvasAgg(figure)
     with atomic_path(path) as tmp:
-        figure.savefig(tmp, format="png", dpi=DPI)
+        figure.savefig(tmp, format=fmt, dpi=DPI)
     return path
+
+
+def plot_trajectory(
+    path: str | os.PathLike[str],
+    poses: np.ndarray | Sequence[np.ndarray],
+    *,
+    arena_radius: float = ARENA_RADIUS,
+    robot_diameter: float = 2 * ROBOT_RADIUS,
+    title: str | None = None,
+    every: int = 1,
+    labels: Sequence[str] | None = None,
+) -> Path:
+    """Plot trajectories in the style of the paper's Figure 1 and save the figure.
+
+    At every ``every``-th timestep (and the last) the robot is an arrow whose shaft midpoint is
+    its centre, whose length is its diameter and whose tip is its front. The start is an open
+    circle, the end a filled square. Axes are arena units with equal aspect.
+
+    Args:
+      path: the image file: ``.png``, ``.pdf`` or ``.svg``.
+      poses: (T, 3) x, y, heading of one trajectory, or a sequence of such arrays (or a
+        (K, T, 3) array), each drawn in its own colour.
+      arena_radius: radius of the arena circle, arena units.
+      robot_diameter: length of each arrow, arena units.
+      title: the figure's title.
+      every: draw an arrow every this many timesteps.
+      labels: one legend label per trajectory.
+
+    Returns:
+      ``path`` as a Path.
+    """
+    path = Path(path)
+    check_suffix(path, SUFFIXES, "plot")
+    if isinstance(poses, np.ndarray) and poses.ndim == 3:
+        poses = list(poses)
+    if isinstance(poses, np.ndarray) or (
+        isinstance(poses, Sequence) and poses and np.ndim(poses[0]) == 1
+    ):
+        trajectories = [check_poses("poses", poses)]
+    elif isinstance(poses, Sequence) and len(poses) > 0:
+        trajectories = [check_poses(f"poses[{k}]", p) for k, p in enumerate(poses)]
+    else:
+        raise ValueError(
+            f"poses must be a (T, 3) array or a non-empty sequence of them, got {poses!r}"
+        )
+    arena_radius = check_positive("arena_radius", arena_radius)
+    robot_diameter = check_positive("robot_diameter", robot_diameter)
+    if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+        raise ValueError(f"every must be an integer >= 1, got {every!r}")
+    if labels is not None and (isinstance(labels, str) or len(labels) != len(trajectories)):
+        raise ValueError(
+            f"labels must be a sequence of {len(trajectories)} strings (one per trajectory), "
+            f"got {labels!r}"
+        )
+    if title is not None and not isinstance(title, str):
+        raise ValueError(f"title must be a string or None, got {title!r}")
+
+    figure = Figure(figsize=(TRAJECTORY_SIZE, TRAJECTORY_SIZE), layout="constrained")
+    ax = figure.add_subplot()
+    draw_trajectories(
+        ax,
+        trajectories,
+        labels=labels,
+        arena_radius=arena_radius,
+        robot_diameter=robot_diameter,
+        every=every,
+    )
+    if title is not None:
+        ax.set_title(title)
+    return _save(figure, path)
+
+
+def draw_trajectories(
+    ax: Axes,
+    trajectories: Sequence[np.ndarray],
+    *,
+    labels: Sequence[str] | None = None,
+    arena_radius: float = ARENA_RADIUS,
+    robot_diameter: float = 2 * ROBOT_RADIUS,
+    every: int = 1,
+) -> None:
+    """Draw the arena and (T, 3) trajectories on ``ax`` as :func:`plot_trajectory` does
+    (arguments checked there)."""
+    ax.add_patch(Circle((0.0, 0.0), arena_radius, fill=False, color="black", linewidth=2))
+    colours = [f"C{k % 10}" for k in range(len(trajectories))]
+    handles: list[Line2D] = []
+    extent = arena_radius
+    for k, (trajectory, colour) in enumerate(zip(trajectories, colours, strict=True)):
+        steps = np.arange(0, len(trajectory), every)
+        if steps[-1] != len(trajectory) - 1:
+            steps = np.append(steps, len(trajectory) - 1)
+        x, y, heading = trajectory[steps].T
+        # pivot="mid" with xy scaling puts the arrow's midpoint on the centre, its length in units.
+        dx, dy = robot_diameter * np.cos(heading), robot_diameter * np.sin(heading)
+        ax.quiver(x, y, dx, dy, color=colour, pivot="mid", width=ARROW_WIDTH, **_ARROW_STYLE)
+        ax.plot(*trajectory[:, :2].T, color=colour, linewidth=0.6, alpha=0.5)
+        ax.plot(*trajectory[0, :2], "o", mfc="none", mec=colour, ms=9, mew=1.5)
+        ax.plot(*trajectory[-1, :2], "s", color=colour, ms=7)
+        label = labels[k] if labels is not None else f"trajectory {k + 1}"
+        handles.append(Line2D([], [], color=colour, linewidth=2, label=str(label)))
+        extent = max(extent, float(np.abs(trajectory[:, :2]).max()) + robot_diameter / 2)
+    handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="black", label="start"))
+    handles.append(Line2D([], [], ls="none", marker="s", color="black", label="end"))
+    if labels is None and len(trajectories) == 1:
+        handles = handles[1:]
+    ax.legend(handles=handles, loc="upper right", fontsize="small", framealpha=0.8)
+    limit = extent + PAD
+    ax.set_xlim(-limit, limit)
+    ax.set_ylim(-limit, limit)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (arena units)")
+    ax.set_ylabel("y (arena units)")
 
 
 def plot_fitness(path: str | Path, histories: Sequence[Sequence[GenerationStats]]) -> Path:
     """Best (solid) and mean (dashed) fitness per generation, one colour per population."""
-    figure = Figure(figsize=FIGURE_SIZE)
+    figure = Figure(figsize=CURVE_SIZE)
     ax = figure.add_subplot()
     for k, history in enumerate(histories):
         generations = [h.generation for h in history]
@@ -43,7 +201,7 @@ def plot_fitness(path: str | Path, histories: Sequence[Sequence[GenerationStats]
 
 def plot_lengths(path: str | Path, histories: Sequence[Sequence[GenerationStats]]) -> Path:
     """Mean network-chromosome length per generation with its min-max band, per population."""
-    figure = Figure(figsize=FIGURE_SIZE)
+    figure = Figure(figsize=CURVE_SIZE)
     ax = figure.add_subplot()
     for k, history in enumerate(histories):
         generations = [h.generation for h in history]
@@ -62,3 +220,78 @@ def plot_lengths(path: str | Path, histories: Sequence[Sequence[GenerationStats]
     ax.legend(fontsize="small")
     figure.tight_layout()
     return _save(figure, Path(path))
+
+
+def plot_activity(
+    path: str | os.PathLike[str],
+    poses: np.ndarray,
+    photo: np.ndarray,
+    motors: np.ndarray,
+    activity: np.ndarray,
+    *,
+    dt: float,
+) -> Path:
+    """Figure 4 of the paper for one trial: poses (T+1, 3), photo (T, 2), motors (T, 2) and
+    every unit's activity (T, U), against time in control timesteps."""
+    t = np.arange(1, len(motors) + 1)
+    speed = np.hypot(*np.diff(poses[:, :2], axis=0).T) / dt
+    rows = [
+        ("velocity", speed, None),
+        ("orientation", np.unwrap(poses[1:, 2]), None),
+        ("left eye", photo[:, 0], (0, 1)),
+        ("right eye", photo[:, 1], (0, 1)),
+        ("left wheel", motors[:, 0], (-1, 1)),
+        ("right wheel", motors[:, 1], (-1, 1)),
+    ]
+    names = unit_names(activity.shape[1])
+    rows += [(f"{u} {names[u]}", activity[:, u], (0, 1)) for u in range(activity.shape[1])]
+    figure = Figure(figsize=(ACTIVITY_WIDTH, ACTIVITY_ROW * len(rows) + ACTIVITY_MARGIN))
+    axes = figure.subplots(len(rows), 1, sharex=True)
+    for ax, (label, values, limits) in zip(axes, rows, strict=True):
+        ax.plot(t, values, lw=1.0, color="black" if label[0].isdigit() else "tab:blue")
+        ax.set_ylabel(label, rotation=0, ha="right", va="center", fontsize=7)
+        ax.tick_params(labelsize=6)
+        if limits is not None:
+            ax.set_ylim(limits[0] - 0.05, limits[1] + 0.05)
+        ax.margins(x=0)
+    figure.align_ylabels(axes)
+    axes[-1].set_xlabel("control timestep")
+    figure.tight_layout(h_pad=0.1)
+    return _save(figure, path)
+
+
+def trajectory_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T,) distance between two (T, 3) trajectories' positions over their common length."""
+    n = min(len(a), len(b))
+    return np.hypot(a[:n, 0] - b[:n, 0], a[:n, 1] - b[:n, 1])
+
+
+def plot_transfer(
+    path: str | os.PathLike[str],
+    trajectories: dict[str, np.ndarray],
+    *,
+    title: str,
+    dt: float,
+) -> Path:
+    """Both trajectories in the arena (left) and, with two, their distance over time (right)."""
+    names = list(trajectories)
+    figure = Figure(figsize=TRANSFER_SIZE if len(names) > 1 else TRANSFER_ALONE_SIZE)
+    axes = figure.subplots(1, 2 if len(names) > 1 else 1, squeeze=False)[0]
+    draw_trajectories(
+        axes[0], [trajectories[k] for k in names], labels=names, every=TRANSFER_ARROW_EVERY
+    )
+    axes[0].set_title(textwrap.fill(title, TITLE_WIDTH), fontsize=9)
+    if len(names) > 1:
+        distance = trajectory_distance(trajectories[names[0]], trajectories[names[1]])
+        ax = axes[1]
+        ax.plot(np.arange(len(distance)) * dt, distance, color="black")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"distance {names[0]} to {names[1]} (arena units)")
+        ax.set_title(
+            f"distance: mean {distance.mean():.2f}, median {np.median(distance):.2f}, "
+            f"max {distance.max():.2f}, final {distance[-1]:.2f}",
+            fontsize=9,
+        )
+        ax.grid(alpha=0.3)
+    figure.tight_layout()
+    return _save(figure, path)

@@ -1,7 +1,15 @@
-"""The paper's evaluation function E = sum_t exp(-s (|r(t)| / 18)^2), s = 16, and its parameters.
+"""The paper's task: where trials start, how many and how long, how a trial is scored (E), and
+how an individual's trials make its fitness (the worst).
 
-Every score in sagabot (trials, evaluation, replay, transfer) comes from :func:`pose_scores` with
-the run's :class:`FitnessParams` (the ``[fitness]`` table of its configuration).
+E = sum_t exp(-s (|r(t)| / 18)^2), s = 16, r the robot's distance from the arena centre after
+each control timestep. A :class:`Task` holds the run's ``[trials]`` and ``[fitness]`` tables; the
+one trial loop (``sagabot.evolution.trial.run_trial``) takes it, as dm_control's environment
+takes its task, and every score in sagabot (evaluation, replay, transfer, ``sagabot trial``)
+comes from :meth:`Task.pose_scores`.
+
+Every trial's random set-up (start pose, wall height, noise seed) is drawn up front from the
+caller's generator (:meth:`Task.draw`), so scores depend only on the controllers and those draws,
+never on how the robots are split into batches or workers.
 """
 
 from __future__ import annotations
@@ -11,15 +19,21 @@ import math
 
 import numpy as np
 
-from sagabot.model.params import MAX_CENTRE_DISTANCE
+from sagabot.model.noise import robot_keys
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 
-#: *paper*: the scale factor s.
+#: *paper*: the scale factor s of E.
 SCALE = 16.0
+#: *paper*: 8 trials of 100 timesteps; fitness is the worst trial.
+TRIALS = 8
+STEPS = 100
+#: Starts "near the wall": centre distance uniform over the annulus area between these radii.
+NEAR_WALL_RADII = (14.0, 17.0)
 
 
 @dataclasses.dataclass(frozen=True)
 class FitnessParams:
-    """The constants of E. Bad values raise ValueError (the configuration names the table)."""
+    """The constants of E (the ``[fitness]`` table). Bad values raise ValueError."""
 
     s: float = SCALE
     """*paper*: the scale factor of E."""
@@ -40,21 +54,137 @@ class FitnessParams:
 PAPER_FITNESS = FitnessParams()
 
 
-def pose_scores(poses: np.ndarray, fitness: FitnessParams) -> np.ndarray:
-    """exp(-s r^2) of each pose, r its distance from the arena centre (divided by 18 when
-    ``fitness.normalised``); E of a trial is the sum over its timesteps.
+@dataclasses.dataclass(frozen=True)
+class TrialParams:
+    """How trials are set up (the ``[trials]`` table). ``wall_height`` None draws each trial's
+    height uniformly from ``wall_range`` (the paper's generalisation experiments)."""
 
-    Args:
-      poses: (..., 3) x, y, heading (or (..., 2) x, y) in arena units; the heading is ignored.
-      fitness: the run's constants of E.
+    trials: int = TRIALS
+    steps: int = STEPS
+    wall_height: float | None = WALL_HEIGHT
+    wall_range: tuple[float, float] = WALL_HEIGHT_RANGE
 
-    Returns:
-      (...) the score of each pose, in (0, 1].
-    """
-    p = np.asarray(poses, dtype=np.float64)
-    if p.ndim == 0 or p.shape[-1] not in (2, 3):
-        raise ValueError(f"poses must have shape (..., 3) or (..., 2), got {p.shape}")
-    r = np.hypot(p[..., 0], p[..., 1])
-    if fitness.normalised:
-        r = r / MAX_CENTRE_DISTANCE
-    return np.exp(-fitness.s * r * r)
+    def __post_init__(self) -> None:
+        for name in ("trials", "steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        low, high = WALL_HEIGHT_RANGE
+        heights = list(self.wall_range) + ([] if self.wall_height is None else [self.wall_height])
+        if not all(low <= h <= high for h in heights) or self.wall_range[0] > self.wall_range[1]:
+            raise ValueError(
+                f"wall heights must lie in [{low:g}, {high:g}] (wall_range low <= high), got "
+                f"wall_height {self.wall_height!r}, wall_range {self.wall_range!r}"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialDraws:
+    """The random set-up of every trial of P individuals: poses (P, T, 3), wall heights (P, T)
+    (None: the backend's own, as on a gantry whose arena cannot change), noise seeds (P, T)
+    (non-negative int64, one per robot: the network's noise key derives from it too)."""
+
+    poses: np.ndarray
+    wall_heights: np.ndarray | None
+    seeds: np.ndarray
+
+    @classmethod
+    def single(cls, start: np.ndarray, wall_height: float | None, seed: int) -> TrialDraws:
+        """One trial (P = T = 1) from ``start`` (3,); ``wall_height`` None: the backend's own
+        (a gantry's arena cannot change it)."""
+        return cls(
+            np.asarray(start, dtype=np.float64).reshape(1, 1, 3),
+            None if wall_height is None else np.array([[float(wall_height)]]),
+            np.array([[seed]], dtype=np.int64),
+        )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(P, T): individuals and trials each."""
+        return self.seeds.shape
+
+    def chunk(self, start: int, stop: int) -> TrialDraws:
+        """The draws of individuals start..stop-1."""
+        heights = None if self.wall_heights is None else self.wall_heights[start:stop]
+        return TrialDraws(self.poses[start:stop], heights, self.seeds[start:stop])
+
+    def network_keys(self) -> np.ndarray:
+        """(P x T,) network noise keys: the second key of each trial seed's stream (the robot's
+        own noise takes the first, in the sim backend), so the two never share noise."""
+        return np.array([robot_keys(int(s), 2)[1] for s in np.ravel(self.seeds)], dtype=np.uint64)
+
+
+def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3) random start poses near the wall, at random headings."""
+    r_low, r_high = NEAR_WALL_RADII
+    radius = np.sqrt(rng.uniform(r_low**2, r_high**2, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    heading = rng.uniform(-np.pi, np.pi, n)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading])
+
+
+def check_start(start: object, what: str = "start") -> np.ndarray:
+    """(3,) a start pose x, y, heading whose centre lies within 18 of the arena centre, or
+    ValueError naming ``what`` and how far out it is."""
+    pose = np.asarray(start, dtype=np.float64)
+    if pose.shape != (3,) or not np.isfinite(pose).all():
+        raise ValueError(f"{what} must be x, y, heading (three finite numbers), got {start!r}")
+    distance = float(np.hypot(pose[0], pose[1]))
+    if distance > MAX_CENTRE_DISTANCE:
+        raise ValueError(
+            f"{what} ({pose[0]:g}, {pose[1]:g}) is {distance:.2f} from the arena centre; the "
+            f"robot's centre must be within {MAX_CENTRE_DISTANCE:g} of it"
+        )
+    return pose
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """The paper's task: the start distribution and trial set-up, the trial length, E with the
+    run's constants, and fitness as the worst of an individual's trials."""
+
+    trials: TrialParams = TrialParams()
+    fitness: FitnessParams = PAPER_FITNESS
+
+    @property
+    def steps(self) -> int:
+        """Control timesteps per trial."""
+        return self.trials.steps
+
+    def draw(self, rng: np.random.Generator, individuals: int) -> TrialDraws:
+        """Draw every trial's start pose near the wall, wall height and noise seed."""
+        t = self.trials.trials
+        poses = near_wall_poses(rng, individuals * t).reshape(individuals, t, 3)
+        if self.trials.wall_height is None:
+            heights = rng.uniform(*self.trials.wall_range, (individuals, t))
+        else:
+            heights = np.full((individuals, t), float(self.trials.wall_height))
+        seeds = rng.integers(0, 2**62, (individuals, t))
+        return TrialDraws(poses, heights, seeds)
+
+    def pose_scores(self, poses: np.ndarray) -> np.ndarray:
+        """exp(-s r^2) of each pose, r its distance from the arena centre (divided by 18 when
+        ``fitness.normalised``); E of a trial is the sum over its timesteps.
+
+        Args:
+          poses: (..., 3) x, y, heading (or (..., 2) x, y) in arena units; the heading is ignored.
+
+        Returns:
+          (...) the score of each pose, in (0, 1].
+        """
+        p = np.asarray(poses, dtype=np.float64)
+        if p.ndim == 0 or p.shape[-1] not in (2, 3):
+            raise ValueError(f"poses must have shape (..., 3) or (..., 2), got {p.shape}")
+        r = np.hypot(p[..., 0], p[..., 1])
+        if self.fitness.normalised:
+            r = r / MAX_CENTRE_DISTANCE
+        return np.exp(-self.fitness.s * r * r)
+
+    @staticmethod
+    def worst(scores: np.ndarray) -> np.ndarray:
+        """(P,) the worst trial of each individual's (P, T) scores: the paper's fitness."""
+        return np.asarray(scores).min(axis=1)
+
+
+#: The paper's task with the paper's constants.
+PAPER_TASK = Task()

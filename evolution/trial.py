@@ -1,4 +1,13 @@
-"""One trial of a controller through the HAL, recorded step by step, and its CSV trace."""
+"""The one trial loop: a controller of N robots on any HAL backend, step by step, watched by
+observers; and the one trace format.
+
+Evaluation, ``sagabot trial``, replay and transfer all run :func:`run_trial`. Each control
+timestep: read the sensors, let the observers see them (a video frame is recorded here), drive
+with the controller's commands, step, read the pose and score it under the task. The
+:class:`TraceRecorder` observer keeps everything (poses, sensors, motors, scores and, for an
+evolved controller, every unit's activity) as a :class:`TrialTrace`; its CSV form
+(:data:`TRACE_COLUMNS` plus one column per unit) is the same wherever a trace is written.
+"""
 
 from __future__ import annotations
 
@@ -6,17 +15,61 @@ import csv
 import dataclasses
 import io
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sagabot.evolution.task import PAPER_FITNESS, FitnessParams, pose_scores
+from sagabot.evolution.controller.batch import Controller
+from sagabot.evolution.task import Task, TrialDraws
 from sagabot.files.atomic import write_text
 from sagabot.hal.api import TACTILE_ORDER, Backend, Sensors
-from sagabot.model.params import WALL_HEIGHT
 
-Controller = Callable[[Sensors], np.ndarray]
+if TYPE_CHECKING:
+    from sagabot.model.render import TrialRecorder
+
+#: The trace CSV's columns before the units' activity (``u{index}_{name}``, one per unit).
+TRACE_COLUMNS = (
+    ("t", "x", "y", "heading")
+    + TACTILE_ORDER
+    + ("photo_left", "photo_right", "motor_left", "motor_right", "score")
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """What happened in control timestep ``t`` (from 0) of N robots."""
+
+    t: int
+    sensors: Sensors
+    """Read before the step."""
+    motors: np.ndarray
+    """(N, 2) the commands the controller gave on those sensors."""
+    pose: np.ndarray
+    """(N, 3) the pose after the step."""
+    scores: np.ndarray
+    """(N,) that pose's score under the task (E is their sum over the trial)."""
+    activity: np.ndarray | None
+    """(N, U) every unit's activity after the step (an evolved controller), else None."""
+
+
+class Observer:
+    """Watches a trial; override what it needs. Called in this order: ``started`` after the
+    reset, then per timestep ``sensed`` (before the controller acts) and ``stepped``, then
+    ``ended`` once the last step is done (not when the trial fails)."""
+
+    def started(self, start: np.ndarray, controller: Controller, backend: Backend) -> None:
+        """The robots rest at ``start`` (N, 3)."""
+
+    def sensed(self, t: int, sensors: Sensors) -> None:
+        """The sensors of timestep ``t`` were read."""
+
+    def stepped(self, step: Step) -> None:
+        """Timestep ``step.t`` is done."""
+
+    def ended(self) -> None:
+        """The trial is over."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,8 +80,9 @@ class TrialTrace:
       poses: (T + 1, N, 3) x, y, heading before the first step and after each.
       tactile: (T, N, 6) and photo: (T, N, 2): the sensors read at each step.
       motors: (T, N, 2): the wheel commands the controller gave.
-      scores: (T, N): the score of the pose after each step under the trial's
-        ``FitnessParams`` (``fitness.pose_scores``); E is their sum.
+      scores: (T, N): the score of the pose after each step under the task; E is their sum.
+      activity: (T, N, U) every unit's activity after each step, or None.
+      unit_names: the U units' names (``network.unit_names``).
     """
 
     poses: np.ndarray
@@ -36,160 +90,253 @@ class TrialTrace:
     photo: np.ndarray
     motors: np.ndarray
     scores: np.ndarray
+    activity: np.ndarray | None = None
+    unit_names: tuple[str, ...] = ()
+
+    @property
+    def steps(self) -> int:
+        """Control timesteps run."""
+        return self.motors.shape[0]
 
     @property
     def score(self) -> np.ndarray:
-        """(N,) the paper's E of each robot's trial."""
+        """(N,) the paper's E of each robot's trial (over the steps run)."""
         return self.scores.sum(axis=0)
+
+    def trajectory(self, robot: int = 0) -> np.ndarray:
+        """(steps + 1, 3) robot ``robot``'s start pose and its pose after each step."""
+        return self.poses[:, robot]
+
+    def header(self) -> list[str]:
+        """The trace CSV's column names."""
+        return trace_header(self.unit_names)
+
+    def row(self, t: int, robot: int = 0) -> list[object]:
+        """Step ``t``'s (from 0) row of robot ``robot``'s trace CSV (:func:`trace_row`)."""
+        activity = None if self.activity is None else self.activity[t, robot]
+        return trace_row(
+            t,
+            self.poses[t + 1, robot],
+            self.tactile[t, robot],
+            self.photo[t, robot],
+            self.motors[t, robot],
+            self.scores[t, robot],
+            activity,
+        )
+
+
+def trace_header(unit_names: Sequence[str]) -> list[str]:
+    """The trace CSV's column names: TRACE_COLUMNS, then ``u{index}_{name}`` for each unit."""
+    return [*TRACE_COLUMNS, *(f"u{u}_{name}" for u, name in enumerate(unit_names))]
+
+
+def trace_row(
+    t: int,
+    pose: np.ndarray,
+    tactile: np.ndarray,
+    photo: np.ndarray,
+    motors: np.ndarray,
+    score: float,
+    activity: np.ndarray | None,
+) -> list[object]:
+    """One robot's row of step ``t`` (from 0) of the trace CSV: the sensors read and the motors
+    given at step t, the pose after it and its score, and the units' activity."""
+    x, y, heading = pose
+    return (
+        [t + 1, f"{x:.6f}", f"{y:.6f}", f"{heading:.6f}"]
+        + [int(v) for v in tactile]
+        + [f"{v:.4f}" for v in photo]
+        + [f"{v:.6f}" for v in motors]
+        + [f"{score:.6f}"]
+        + [f"{v:.6f}" for v in (() if activity is None else activity)]
+    )
+
+
+class TraceRecorder(Observer):
+    """Keeps every step of the trial: :meth:`trace` is the trace so far (also of a trial that
+    failed part-way).
+
+    Args:
+      activity: record every unit's activity (an evolved controller's); off in evaluation,
+        which needs only the scores.
+    """
+
+    def __init__(self, *, activity: bool = True) -> None:
+        self._want_activity = activity
+        self._names: tuple[str, ...] = ()
+        self._poses: list[np.ndarray] = []
+        self._tactile: list[np.ndarray] = []
+        self._photo: list[np.ndarray] = []
+        self._motors: list[np.ndarray] = []
+        self._scores: list[np.ndarray] = []
+        self._activity: list[np.ndarray] = []
+
+    def started(self, start: np.ndarray, controller: Controller, backend: Backend) -> None:
+        self._poses = [np.array(start, dtype=np.float64)]
+        self._names = controller.unit_names if self._want_activity else ()
+
+    def stepped(self, step: Step) -> None:
+        self._poses.append(step.pose)
+        self._tactile.append(step.sensors.tactile)
+        self._photo.append(step.sensors.photo)
+        self._motors.append(np.asarray(step.motors, dtype=np.float64))
+        self._scores.append(step.scores)
+        if self._names and step.activity is not None:
+            self._activity.append(step.activity)
+
+    @property
+    def steps(self) -> int:
+        """Control timesteps recorded."""
+        return len(self._motors)
+
+    def trace(self) -> TrialTrace:
+        """The trace of the steps recorded so far."""
+        n = self._poses[0].shape[0] if self._poses else 0
+        units = len(self._names)
+
+        def stack(values: list[np.ndarray], *shape: int) -> np.ndarray:
+            return np.stack(values) if values else np.zeros((0, n, *shape))
+
+        return TrialTrace(
+            poses=stack(self._poses, 3),
+            tactile=stack(self._tactile, len(TACTILE_ORDER)),
+            photo=stack(self._photo, 2),
+            motors=stack(self._motors, 2),
+            scores=stack(self._scores),
+            activity=stack(self._activity, units) if units else None,
+            unit_names=self._names,
+        )
+
+
+class Progress(Observer):
+    """Calls ``report(t, steps)`` before each timestep."""
+
+    def __init__(self, report: Callable[[int, int], None], steps: int) -> None:
+        self._report = report
+        self._steps = steps
+
+    def sensed(self, t: int, sensors: Sensors) -> None:
+        self._report(t, self._steps)
+
+
+class VideoFrames(Observer):
+    """Records robot ``robot``'s full state at every timestep (and after the last), to render
+    the trial's video afterwards (``sagabot.model.render.write_trial_video``): on a simulated
+    backend only, which can offer its state (``SimBackend.recorder``)."""
+
+    def __init__(self, robot: int = 0) -> None:
+        self.robot = robot
+        self.recorder: TrialRecorder | None = None
+
+    def started(self, start: np.ndarray, controller: Controller, backend: Backend) -> None:
+        recorder = getattr(backend, "recorder", None)
+        if recorder is None:
+            raise ValueError(f"{type(backend).__name__} records no video (a simulation does)")
+        self.recorder = recorder(self.robot)
+
+    def sensed(self, t: int, sensors: Sensors) -> None:
+        self.recorder.record(photo=sensors.photo[self.robot])
+
+    def ended(self) -> None:
+        self.recorder.record()
+
+
+class TraceRows(Observer):
+    """Hands robot ``robot``'s trace CSV row of each step to ``write`` as the step ends."""
+
+    def __init__(self, write: Callable[[list[object]], None], robot: int = 0) -> None:
+        self._write = write
+        self.robot = robot
+
+    def stepped(self, step: Step) -> None:
+        r = self.robot
+        activity = None if step.activity is None else step.activity[r]
+        self._write(
+            trace_row(
+                step.t,
+                step.pose[r],
+                step.sensors.tactile[r],
+                step.sensors.photo[r],
+                step.motors[r],
+                step.scores[r],
+                activity,
+            )
+        )
+
+
+class EachStep(Observer):
+    """Calls ``call(step)`` as each step ends."""
+
+    def __init__(self, call: Callable[[Step], None]) -> None:
+        self._call = call
+
+    def stepped(self, step: Step) -> None:
+        self._call(step)
 
 
 def run_trial(
     backend: Backend,
     controller: Controller,
-    steps: int,
+    task: Task,
+    draws: TrialDraws,
     *,
-    on_step: Callable[[int, Sensors], None] | None = None,
-    fitness: FitnessParams = PAPER_FITNESS,
+    observers: Sequence[Observer] = (),
+    activity: bool = True,
 ) -> TrialTrace:
-    """Run ``steps`` control timesteps from the backend's current state (reset it first).
+    """Run one trial of ``task.steps`` control timesteps of the backend's N robots.
 
-    Each step: read the sensors, call ``on_step(t, sensors)`` if given (to record a video
-    frame, say), drive with ``controller(sensors)``, step, read the pose. The trace's scores
-    are E's under ``fitness`` (pass the run's ``config.fitness``).
+    The robots get the controller's eyes, then rest at the draws' start poses, in their wall
+    heights, with their noise seeds (``draws`` holds N = P x T trials). On any exception the
+    backend has stopped its motors and the exception propagates; the observers keep what they
+    saw (a :class:`TraceRecorder` the steps done).
+
+    Args:
+      backend: the N robots.
+      controller: their controller.
+      task: the trial length and the score of a pose.
+      draws: each robot's start pose, wall height and noise seed.
+      observers: watch every step (video frames, a trace file, progress).
+      activity: whether the returned trace holds the units' activity.
+
+    Returns:
+      The trace of the trial.
     """
-    if not (isinstance(steps, int) and steps >= 1):
-        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-    poses = [backend.pose()]
-    tactile, photo, motors = [], [], []
-    for t in range(steps):
+    n = draws.seeds.size
+    if n != backend.n:
+        raise ValueError(f"draws for {n} trials but the backend has {backend.n} robots")
+    recorder = TraceRecorder(activity=activity)
+    watchers = (recorder, *observers)
+    if controller.eyes is not None:
+        backend.set_eyes(*controller.eyes)
+    heights = None if draws.wall_heights is None else draws.wall_heights.reshape(n)
+    backend.reset(draws.poses.reshape(n, 3), wall_heights=heights, seeds=draws.seeds.reshape(n))
+    if controller.networks is not None:
+        controller.networks.reset()
+    start = backend.pose()
+    for watcher in watchers:
+        watcher.started(start, controller, backend)
+    for t in range(task.steps):
         sensors = backend.read()
-        if on_step is not None:
-            on_step(t, sensors)
-        command = controller(sensors)
-        backend.drive(command)
+        for watcher in watchers:
+            watcher.sensed(t, sensors)
+        motors = controller(sensors)
+        backend.drive(motors)
         backend.step()
-        poses.append(backend.pose())
-        tactile.append(sensors.tactile)
-        photo.append(sensors.photo)
-        motors.append(np.asarray(command, dtype=np.float64))
-    poses_array = np.stack(poses)
-    return TrialTrace(
-        poses=poses_array,
-        tactile=np.stack(tactile),
-        photo=np.stack(photo),
-        motors=np.stack(motors),
-        scores=pose_scores(poses_array[1:], fitness),
-    )
-
-
-TRACE_COLUMNS = (
-    ("t", "x", "y", "heading")
-    + TACTILE_ORDER
-    + ("photo_left", "photo_right", "motor_left", "motor_right", "score")
-)
+        pose = backend.pose()
+        step = Step(t, sensors, motors, pose, task.pose_scores(pose), controller.activity())
+        for watcher in watchers:
+            watcher.stepped(step)
+    for watcher in watchers:
+        watcher.ended()
+    return recorder.trace()
 
 
 def write_trace_csv(path: str | os.PathLike[str], trace: TrialTrace, robot: int = 0) -> Path:
-    """Write one robot's trace as CSV (one row per timestep, ``TRACE_COLUMNS``), atomically.
-
-    Row t holds the sensors read and the motors given at step t, and the pose after it.
-    """
+    """Write one robot's trace as CSV (``TrialTrace.header``, one row per timestep),
+    atomically."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(TRACE_COLUMNS)
-    for t in range(trace.motors.shape[0]):
-        x, y, heading = trace.poses[t + 1, robot]
-        writer.writerow(
-            [t + 1, f"{x:.6f}", f"{y:.6f}", f"{heading:.6f}"]
-            + [int(v) for v in trace.tactile[t, robot]]
-            + [f"{v:.4f}" for v in trace.photo[t, robot]]
-            + [f"{v:.6f}" for v in trace.motors[t, robot]]
-            + [f"{trace.scores[t, robot]:.6f}"]
-        )
+    writer.writerow(trace.header())
+    for t in range(trace.steps):
+        writer.writerow(trace.row(t, robot))
     return write_text(path, out.getvalue())
-
-
-#: Starts "near the wall": centre distance uniform over the annulus area between these radii.
-NEAR_WALL_RADII = (14.0, 17.0)
-
-
-def near_wall_poses(rng: np.random.Generator, n: int) -> np.ndarray:
-    """(n, 3) random start poses near the wall, at random headings."""
-    r_low, r_high = NEAR_WALL_RADII
-    radius = np.sqrt(rng.uniform(r_low**2, r_high**2, n))
-    angle = rng.uniform(-np.pi, np.pi, n)
-    heading = rng.uniform(-np.pi, np.pi, n)
-    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading])
-
-
-@dataclasses.dataclass(frozen=True)
-class DemoTrial:
-    """What ``demo_trial`` made: the start pose, E, and the files written."""
-
-    start: np.ndarray
-    score: float
-    video: Path
-    plot: Path
-    trace: Path
-
-
-#: Defaults of the main job until evolution lands.
-DEMO_STEPS = 100
-DEMO_FPS = 10.0
-
-
-def demo_trial(
-    out: str | os.PathLike[str],
-    *,
-    seed: int = 1,
-    steps: int = DEMO_STEPS,
-    wall_height: float = WALL_HEIGHT,
-    video_format: str = "webm",
-    fps: float = DEMO_FPS,
-) -> DemoTrial:
-    """One trial of the hand-written controller from a random start near the wall, rendered:
-    ``out``/trial.webm (or .mp4), trajectory.png and trace.csv."""
-    from sagabot.evolution.controller import handwritten
-    from sagabot.hal.sim import SimBackend
-    from sagabot.model.render import plot_trajectory, write_trial_video
-
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
-    if video_format not in ("webm", "mp4"):
-        raise ValueError(f"video_format must be 'webm' or 'mp4', got {video_format!r}")
-    out = Path(out)
-    start = near_wall_poses(np.random.default_rng(seed), 1)
-    with SimBackend(1) as robot:
-        robot.set_eyes([handwritten.MOUNT], [handwritten.ACCEPT])
-        robot.reset(start, wall_heights=wall_height, seeds=seed)
-        recorder = robot.recorder()
-        trace = run_trial(
-            robot,
-            handwritten.braitenberg,
-            steps,
-            on_step=lambda _t, sensors: recorder.record(photo=sensors.photo[0]),
-        )
-        recorder.record()
-        video = write_trial_video(out / f"trial.{video_format}", recorder, fps=fps)
-    score = float(trace.score[0])
-    plot = plot_trajectory(
-        out / "trajectory.png",
-        trace.poses[:, 0],
-        title=f"hand-written controller, wall height {wall_height:g}, E = {score:.1f}",
-    )
-    return DemoTrial(start[0], score, video, plot, write_trace_csv(out / "trace.csv", trace))
-
-
-def best_attainable_scores(
-    n: int = 480, *, steps: int = DEMO_STEPS, seed: int = 0, wall_height: float = WALL_HEIGHT
-) -> np.ndarray:
-    """(n,) E of the pose oracle (``handwritten.pose_oracle``) from near-wall starts: what the
-    drive, the noise and the start distribution let the best controller score."""
-    from sagabot.evolution.controller.handwritten import pose_oracle
-    from sagabot.hal.sim import SimBackend
-
-    rng = np.random.default_rng(seed)
-    with SimBackend(n) as robots:
-        robots.reset(near_wall_poses(rng, n), wall_heights=wall_height, seeds=seed)
-        trace = run_trial(robots, lambda _sensors: pose_oracle(robots.pose()), steps)
-    return trace.score

@@ -1,11 +1,10 @@
-"""Pictures of trials: a top-down video of one robot, and trajectory plots as in the paper's Fig. 1.
+"""Pictures of trials: a top-down video of one robot (the figures are sagabot.evolution.figures).
 
 A :class:`TrialRecorder` keeps what it takes to re-render one robot of a :class:`World` at every
 control timestep (its MuJoCo positions, pose and photoreceptor values); :func:`write_trial_video`
 renders each recorded timestep with MuJoCo's "top" camera and draws on it with OpenCV the trail
 so far, the robot as an arrow (shaft = the robot's diameter, centred on its centre, pointing along
-its heading) and an inset of the two photoreceptor values. :func:`plot_trajectory` draws the
-paper's arrow plot with matplotlib, without touching pyplot's global state.
+its heading) and an inset of the two photoreceptor values.
 
 Rendering needs an OpenGL context. MuJoCo picks its OpenGL backend when ``mujoco`` is first
 imported: the ``sagabot`` package sets ``MUJOCO_GL=egl`` (headless) if it is unset, before any of
@@ -29,17 +28,12 @@ from typing import TYPE_CHECKING
 import cv2
 import mujoco
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Circle
 
 from sagabot import GL_CHOSEN_BEFORE_IMPORT
 from sagabot.files.atomic import atomic_path
 from sagabot.model import eyes
 from sagabot.model.mjcf import GROUP_CEILING, set_wall_height
-from sagabot.model.params import ARENA_RADIUS, ROBOT_RADIUS
+from sagabot.model.params import ROBOT_RADIUS
 
 if TYPE_CHECKING:
     from sagabot.model.world import World
@@ -47,12 +41,10 @@ if TYPE_CHECKING:
 __all__ = [
     "DEFAULT_FPS",
     "DEFAULT_VIDEO_SIZE",
-    "PLOT_SUFFIXES",
     "VIDEO_CODECS",
     "TopView",
     "TrialRecorder",
     "TrialRenderer",
-    "plot_trajectory",
     "write_trial_frame",
     "write_trial_video",
 ]
@@ -69,8 +61,6 @@ TOP_CAMERA = "top"
 VIDEO_CODECS = {".webm": "VP80", ".mp4": "mp4v"}
 #: Still-image suffixes of :func:`write_trial_frame`.
 FRAME_SUFFIXES = (".png",)
-#: Suffixes :func:`plot_trajectory` writes (matplotlib picks the format from the suffix).
-PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 # Overlay colours, OpenCV BGR: neither appears on the robot (red body, blue parts, yellow nose).
 TRAIL_BGR = (200, 40, 200)
@@ -93,15 +83,8 @@ INSET_FONT = 0.4 / 480
 #: Fractional bits of OpenCV's sub-pixel drawing coordinates.
 _SHIFT = 4
 
-# The paper's Figure 1 style.
-PLOT_SIZE_INCHES = 6.0
-PLOT_DPI = 120
-PLOT_ARROW_WIDTH = 0.004
-#: Plot limits beyond the arena, arena units.
-PLOT_PAD = 2.0
 
-
-def _check_positive(name: str, value: object) -> float:
+def check_positive(name: str, value: object) -> float:
     number = isinstance(value, int | float | np.integer | np.floating)
     number = number and not isinstance(value, bool)
     if not (number and math.isfinite(value) and value > 0):
@@ -109,7 +92,7 @@ def _check_positive(name: str, value: object) -> float:
     return float(value)
 
 
-def _check_poses(name: str, poses: object) -> np.ndarray:
+def check_poses(name: str, poses: object) -> np.ndarray:
     """A (T, 3) float copy of ``poses``, T >= 1, all finite, or a ValueError naming ``name``."""
     try:
         array = np.array(poses, dtype=np.float64)
@@ -124,7 +107,7 @@ def _check_poses(name: str, poses: object) -> np.ndarray:
     return array
 
 
-def _check_suffix(path: Path, accepted: Sequence[str], what: str) -> str:
+def check_suffix(path: Path, accepted: Sequence[str], what: str) -> str:
     suffix = path.suffix.lower()
     if suffix not in accepted:
         raise ValueError(
@@ -478,8 +461,8 @@ def write_trial_video(
       RuntimeError: OpenCV cannot open a writer or wrote nothing; rendering is unavailable.
     """
     path = Path(path)
-    fourcc = VIDEO_CODECS[_check_suffix(path, tuple(VIDEO_CODECS), "video")]
-    fps = _check_positive("fps", fps)
+    fourcc = VIDEO_CODECS[check_suffix(path, tuple(VIDEO_CODECS), "video")]
+    fps = check_positive("fps", fps)
     size = _check_size(size)
     if not isinstance(recorder, TrialRecorder):
         raise ValueError(f"recorder must be a TrialRecorder, got {type(recorder).__name__}")
@@ -512,7 +495,7 @@ def write_trial_frame(
 ) -> Path:
     """Write one frame of a recorded trial (default: the last) as a PNG; returns ``path``."""
     path = Path(path)
-    _check_suffix(path, FRAME_SUFFIXES, "frame")
+    check_suffix(path, FRAME_SUFFIXES, "frame")
     if not isinstance(recorder, TrialRecorder):
         raise ValueError(f"recorder must be a TrialRecorder, got {type(recorder).__name__}")
     if not -len(recorder) <= index < len(recorder):
@@ -523,119 +506,3 @@ def write_trial_frame(
         if not cv2.imwrite(str(tmp), image):
             raise RuntimeError(f"OpenCV could not write {str(path)!r}")
     return path
-
-
-def plot_trajectory(
-    path: str | os.PathLike[str],
-    poses: np.ndarray | Sequence[np.ndarray],
-    *,
-    arena_radius: float = ARENA_RADIUS,
-    robot_diameter: float = 2 * ROBOT_RADIUS,
-    title: str | None = None,
-    every: int = 1,
-    labels: Sequence[str] | None = None,
-) -> Path:
-    """Plot trajectories in the style of the paper's Figure 1 and save the figure.
-
-    At every ``every``-th timestep (and the last) the robot is an arrow whose shaft midpoint is
-    its centre, whose length is its diameter and whose tip is its front. The start is an open
-    circle, the end a filled square. Axes are arena units with equal aspect.
-
-    Args:
-      path: the image file: ``.png``, ``.pdf`` or ``.svg``.
-      poses: (T, 3) x, y, heading of one trajectory, or a sequence of such arrays (or a
-        (K, T, 3) array), each drawn in its own colour.
-      arena_radius: radius of the arena circle, arena units.
-      robot_diameter: length of each arrow, arena units.
-      title: the figure's title.
-      every: draw an arrow every this many timesteps.
-      labels: one legend label per trajectory.
-
-    Returns:
-      ``path`` as a Path.
-    """
-    path = Path(path)
-    _check_suffix(path, PLOT_SUFFIXES, "plot")
-    if isinstance(poses, np.ndarray) and poses.ndim == 3:
-        poses = list(poses)
-    if isinstance(poses, np.ndarray) or (
-        isinstance(poses, Sequence) and poses and np.ndim(poses[0]) == 1
-    ):
-        trajectories = [_check_poses("poses", poses)]
-    elif isinstance(poses, Sequence) and len(poses) > 0:
-        trajectories = [_check_poses(f"poses[{k}]", p) for k, p in enumerate(poses)]
-    else:
-        raise ValueError(
-            f"poses must be a (T, 3) array or a non-empty sequence of them, got {poses!r}"
-        )
-    arena_radius = _check_positive("arena_radius", arena_radius)
-    robot_diameter = _check_positive("robot_diameter", robot_diameter)
-    if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
-        raise ValueError(f"every must be an integer >= 1, got {every!r}")
-    if labels is not None and (isinstance(labels, str) or len(labels) != len(trajectories)):
-        raise ValueError(
-            f"labels must be a sequence of {len(trajectories)} strings (one per trajectory), "
-            f"got {labels!r}"
-        )
-    if title is not None and not isinstance(title, str):
-        raise ValueError(f"title must be a string or None, got {title!r}")
-
-    figure = Figure(
-        figsize=(PLOT_SIZE_INCHES, PLOT_SIZE_INCHES), dpi=PLOT_DPI, layout="constrained"
-    )
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot()
-    draw_trajectories(
-        ax, trajectories, labels=labels, arena_radius=arena_radius,
-        robot_diameter=robot_diameter, every=every,
-    )  # fmt: skip
-    if title is not None:
-        ax.set_title(title)
-    with atomic_path(path) as tmp:
-        figure.savefig(tmp, format=path.suffix.lower()[1:])
-    return path
-
-
-def draw_trajectories(
-    ax: Axes,
-    trajectories: Sequence[np.ndarray],
-    *,
-    labels: Sequence[str] | None = None,
-    arena_radius: float = ARENA_RADIUS,
-    robot_diameter: float = 2 * ROBOT_RADIUS,
-    every: int = 1,
-) -> None:
-    """Draw the arena and (T, 3) trajectories on ``ax`` as :func:`plot_trajectory` does
-    (arguments checked there)."""
-    ax.add_patch(Circle((0.0, 0.0), arena_radius, fill=False, color="black", linewidth=2))
-    colours = [f"C{k % 10}" for k in range(len(trajectories))]
-    handles: list[Line2D] = []
-    extent = arena_radius
-    for k, (trajectory, colour) in enumerate(zip(trajectories, colours, strict=True)):
-        steps = np.arange(0, len(trajectory), every)
-        if steps[-1] != len(trajectory) - 1:
-            steps = np.append(steps, len(trajectory) - 1)
-        x, y, heading = trajectory[steps].T
-        # pivot="mid" with xy scaling puts the arrow's midpoint on the centre, its length in units.
-        ax.quiver(
-            x, y, robot_diameter * np.cos(heading), robot_diameter * np.sin(heading),
-            color=colour, angles="xy", scale_units="xy", scale=1.0, pivot="mid",
-            width=PLOT_ARROW_WIDTH, headwidth=3.5, headlength=4.0, headaxislength=3.5,
-        )  # fmt: skip
-        ax.plot(*trajectory[:, :2].T, color=colour, linewidth=0.6, alpha=0.5)
-        ax.plot(*trajectory[0, :2], "o", mfc="none", mec=colour, ms=9, mew=1.5)
-        ax.plot(*trajectory[-1, :2], "s", color=colour, ms=7)
-        label = labels[k] if labels is not None else f"trajectory {k + 1}"
-        handles.append(Line2D([], [], color=colour, linewidth=2, label=str(label)))
-        extent = max(extent, float(np.abs(trajectory[:, :2]).max()) + robot_diameter / 2)
-    handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="black", label="start"))
-    handles.append(Line2D([], [], ls="none", marker="s", color="black", label="end"))
-    if labels is None and len(trajectories) == 1:
-        handles = handles[1:]
-    ax.legend(handles=handles, loc="upper right", fontsize="small", framealpha=0.8)
-    limit = extent + PLOT_PAD
-    ax.set_xlim(-limit, limit)
-    ax.set_ylim(-limit, limit)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (arena units)")
-    ax.set_ylabel("y (arena units)")

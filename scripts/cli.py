@@ -11,6 +11,10 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from sagabot.evolution.executors.local import Executor
+    from sagabot.evolution.trial import Step
+
+#: A transfer prints the robot's position every this many control timesteps.
+PROGRESS_EVERY = 10
 
 # OpenCV and its FFmpeg print a line per failed read or connection attempt of a camera stream;
 # the frame grabber reports what matters in its own errors.
@@ -24,7 +28,7 @@ def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
 
 
 def _trial(args: argparse.Namespace) -> int:
-    from sagabot.evolution.trial import demo_trial
+    from sagabot.evolution.demo import demo_trial
 
     made = demo_trial(
         args.out, **_given(args, "seed", "steps", "wall_height", "video_format", "fps")
@@ -98,8 +102,8 @@ def _evolve(args: argparse.Namespace) -> int:
     best = experiment.best
     if best is not None:
         where = experiment.directory / "best.json"
-        print(f"best fitness {best['fitness']:.2f} (population {best['population']}, "
-              f"generation {best['generation']}): {where}")  # fmt: skip
+        found = f"population {best['population']}, generation {best['generation']}"
+        print(f"best fitness {best['fitness']:.2f} ({found}): {where}")
     return 0
 
 
@@ -115,17 +119,10 @@ def _executor(args: argparse.Namespace) -> Executor:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    import dataclasses
+    from sagabot.evolution.replay import replay
 
-    from sagabot.evolution.replay import load_genotype, replay
-
-    conditions = None
-    if args.wall_height is not None:
-        _, config = load_genotype(args.source)
-        height = None if args.wall_height == "varying" else float(args.wall_height)
-        conditions = dataclasses.replace(config.trials, wall_height=height)
     out = args.out or (f"{args.source}/replay" if Path(args.source).is_dir() else "out/replay")
-    made = replay(args.source, out, **_given(args, "trials", "seed"), conditions=conditions)
+    made = replay(args.source, out, **_given(args, "trials", "seed", "wall_height"))
     for k, score in enumerate(made.scores):
         print(f"trial {k}: E = {score:.2f}")
     print(f"fitness (worst trial) {made.scores.min():.2f}")
@@ -146,10 +143,12 @@ def _model(args: argparse.Namespace) -> int:
 
 
 def _bench_world(args: argparse.Namespace) -> int:
-    from sagabot.hal.bench import bench_world
+    from sagabot.evolution.bench import bench_world
 
-    print("robot control timesteps per second: medians, physics-only and full-sensing rounds "
-          "interleaved")  # fmt: skip
+    print(
+        "robot control timesteps per second: medians, physics-only and full-sensing rounds "
+        "interleaved"
+    )
     bench_world(**_given(args, "sizes", "rounds", "round_steps"), report=print)
     return 0
 
@@ -157,28 +156,35 @@ def _bench_world(args: argparse.Namespace) -> int:
 def _bench_score(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from sagabot.evolution.trial import NEAR_WALL_RADII, best_attainable_scores
+    from sagabot.evolution.bench import best_attainable_scores
+    from sagabot.evolution.task import NEAR_WALL_RADII
 
     scores = best_attainable_scores(**_given(args, "n", "seed"))
     low, high = NEAR_WALL_RADII
     p5, p50, p95 = np.percentile(scores, [5, 50, 95])
-    print(f"best attainable E: pose oracle, {scores.size} trials, starts at "
-          f"{low:g}-{high:g} from the centre")  # fmt: skip
-    print(f"median {p50:.1f}   5th-95th percentile {p5:.1f}-{p95:.1f}   "
-          f"min {scores.min():.1f}   max {scores.max():.1f}")  # fmt: skip
+    where = f"starts at {low:g}-{high:g} from the centre"
+    print(f"best attainable E: pose oracle, {scores.size} trials, {where}")
+    spread = f"5th-95th percentile {p5:.1f}-{p95:.1f}"
+    print(f"median {p50:.1f}   {spread}   min {scores.min():.1f}   max {scores.max():.1f}")
     return 0
 
 
 def _bench_eyes(args: argparse.Namespace) -> int:
-    from sagabot.hal.bench import bench_eyes
+    from sagabot.evolution.bench import bench_eyes
 
     result = bench_eyes(**_given(args, "n", "seed"))
-    print(f"camera-rendered vs ray-traced photoreceptors: {result.readings} readings "
-          "(random robots, wall heights and eye settings)")  # fmt: skip
-    print(f"within one level {result.within_one_level:.1%}   exact {result.exact:.1%}   "
-          f"largest difference {result.largest_difference}/16")  # fmt: skip
-    print(f"time for one reading of all robots: rays {result.rays_seconds * 1e3:.1f} ms, "
-          f"camera {result.camera_seconds * 1e3:.0f} ms")  # fmt: skip
+    print(
+        f"camera-rendered vs ray-traced photoreceptors: {result.readings} readings "
+        "(random robots, wall heights and eye settings)"
+    )
+    print(
+        f"within one level {result.within_one_level:.1%}   exact {result.exact:.1%}   "
+        f"largest difference {result.largest_difference}/16"
+    )
+    print(
+        f"time for one reading of all robots: rays {result.rays_seconds * 1e3:.1f} ms, "
+        f"camera {result.camera_seconds * 1e3:.0f} ms"
+    )
     return 0
 
 
@@ -189,8 +195,8 @@ def _bench_crossover(args: argparse.Namespace) -> int:
     print(f"SAGA crossover of two random {result['length']}-bit parents, median of many:")
     for bits, ms in result["crossover_ms"].items():
         print(f"  tokens of {bits:2d} bits: {ms:6.2f} ms")
-    print(f"  plain dynamic programme, {result['reference_token_bits']}-bit tokens: "
-          f"{result['reference_ms']:.1f} ms")  # fmt: skip
+    bits, ms = result["reference_token_bits"], result["reference_ms"]
+    print(f"  plain dynamic programme, {bits}-bit tokens: {ms:.1f} ms")
     return 0
 
 
@@ -209,7 +215,7 @@ def _start_pose(text: str | None, seed: int) -> object:
     import numpy as np
 
     if text is None:
-        from sagabot.evolution.trial import near_wall_poses
+        from sagabot.evolution.task import near_wall_poses
 
         return near_wall_poses(np.random.default_rng(seed), 1)[0]
     try:
@@ -224,15 +230,11 @@ def _start_pose(text: str | None, seed: int) -> object:
 def _transfer(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from sagabot.evolution.task import check_start
     from sagabot.evolution.transfer import transfer
-    from sagabot.model.params import MAX_CENTRE_DISTANCE
 
-    start = _start_pose(args.start, args.seed)
-    if np.hypot(start[0], start[1]) > MAX_CENTRE_DISTANCE:
-        raise ValueError(
-            f"--start ({start[0]:g}, {start[1]:g}) is {np.hypot(start[0], start[1]):.2f} from the "
-            f"arena centre; the robot's centre must be within {MAX_CENTRE_DISTANCE:g} of it"
-        )
+    # Checked before a gantry is connected (transfer() checks it again, by the same rule).
+    start = check_start(_start_pose(args.start, args.seed), "--start")
     if not Path(args.source).exists():
         raise ValueError(f"{args.source} does not exist: give a run directory or a genotype JSON")
     out = args.out or (f"{args.source}/transfer" if Path(args.source).is_dir() else "out/transfer")
@@ -261,41 +263,54 @@ def _transfer(args: argparse.Namespace) -> int:
 
         backend = SimBackend(1)
     x, y, heading = start
-    print(f"{args.backend}: start pose x={x:.2f} y={y:.2f} heading={heading:.2f} rad, "
-          f"{args.steps} steps")  # fmt: skip
+    pose = f"x={x:.2f} y={y:.2f} heading={heading:.2f} rad"
+    print(f"{args.backend}: start pose {pose}, {args.steps} steps")
 
-    def progress(t: int, trace: object) -> None:
-        if (t + 1) % 10 == 0 or t + 1 == args.steps:
-            px, py, _ = trace.poses[-1]
-            print(f"  step {t + 1:4d}: x={px:6.2f} y={py:6.2f}", flush=True)
+    def progress(step: Step) -> None:
+        done = step.t + 1
+        if done % PROGRESS_EVERY == 0 or done == args.steps:
+            px, py, _ = step.pose[0]
+            print(f"  step {done:4d}: x={px:6.2f} y={py:6.2f}", flush=True)
 
     with backend:
         made = transfer(
-            args.source, out, backend, label=args.backend, start=start, steps=args.steps,
-            seed=args.seed, wall_height=wall_height,
-            compare=args.backend != "sim" and not args.no_compare, on_step=progress,
-        )  # fmt: skip
+            args.source,
+            out,
+            backend,
+            label=args.backend,
+            start=start,
+            steps=args.steps,
+            seed=args.seed,
+            wall_height=wall_height,
+            compare=args.backend != "sim" and not args.no_compare,
+            on_step=progress,
+        )
     print(f"E = {made.score:.2f} over {made.steps} steps on {args.backend}")
     if args.backend == "gantry":
         stats = made.details
-        print(f"control timesteps that ran late: {stats['overruns']}; "
-              f"watchdog stops during the run: {stats['watchdog_trips']}")  # fmt: skip
+        late, trips = stats["overruns"], stats["watchdog_trips"]
+        print(f"control timesteps that ran late: {late}; watchdog stops during the run: {trips}")
         lag = stats.get("pose_lag")
         if lag:
-            print(f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
-                  f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
-                  f"{stats['dry_polls']} of {stats['lead_polls']} polls")  # fmt: skip
-        if stats["overruns"] or stats["watchdog_trips"]:
+            print(
+                f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
+                f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
+                f"{stats['dry_polls']} of {stats['lead_polls']} polls"
+            )
+        if late or trips:
             print(
                 "warning: the gantry did not keep the control rate (late timesteps or watchdog "
                 "stops): the link, the camera or the machine is too slow, and this run is not a "
-                "fair comparison with the simulator", file=sys.stderr,
-            )  # fmt: skip
+                "fair comparison with the simulator",
+                file=sys.stderr,
+            )
     if made.sim_score is not None:
         print(f"E = {made.sim_score:.2f} in the simulator from the same start")
         d = made.distance
-        print(f"distance to the simulated trajectory: mean {d.mean():.2f}, median "
-              f"{np.median(d):.2f}, max {d.max():.2f}, final {d[-1]:.2f} arena units")  # fmt: skip
+        print(
+            f"distance to the simulated trajectory: mean {d.mean():.2f}, median "
+            f"{np.median(d):.2f}, max {d.max():.2f}, final {d[-1]:.2f} arena units"
+        )
     print(f"trace:      {made.trace}")
     if made.sim_trace is not None:
         print(f"sim trace:  {made.sim_trace}")
@@ -470,58 +485,70 @@ def build_parser() -> argparse.ArgumentParser:
     evolve.add_argument("--populations", type=_positive_int, help="overrides run.populations")
     evolve.add_argument("--seed", type=_non_negative, help="overrides run.seed")
     evolve.add_argument(
-        "--workers", type=_non_negative,
+        "--workers",
+        type=_non_negative,
         help="evaluation processes (default 0: one per CPU; 1: in this process, on the "
         "simulator's threads)",
-    )  # fmt: skip
+    )
     evolve.add_argument(
-        "--executor", choices=("local", "ray"), default="local",
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
         help="where evaluation runs (default: local processes)",
-    )  # fmt: skip
+    )
     evolve.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
     evolve.add_argument(
-        "--set", action="append", default=[], metavar="TABLE.KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="TABLE.KEY=VALUE",
         help="override any configuration key, e.g. --set saga.population=30",
-    )  # fmt: skip
+    )
     evolve.set_defaults(run=_evolve)
 
-    again = commands.add_parser("replay", help="re-run an evolved controller on fresh trials")
-    again.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
-    again.add_argument("--out", help="output folder (default: SOURCE/replay or out/replay)")
-    again.add_argument("--trials", type=_positive_int, help="fresh trials (default 4)")
-    again.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
-    again.add_argument("--wall-height", help='a height, or "varying" (default: the run\'s)')
-    again.set_defaults(run=_replay)
+    replay = commands.add_parser("replay", help="re-run an evolved controller on fresh trials")
+    replay.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
+    replay.add_argument("--out", help="output folder (default: SOURCE/replay or out/replay)")
+    replay.add_argument("--trials", type=_positive_int, help="fresh trials (default 4)")
+    replay.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
+    replay.add_argument("--wall-height", help='a height, or "varying" (default: the run\'s)')
+    replay.set_defaults(run=_replay)
 
-    move = commands.add_parser(
+    transfer = commands.add_parser(
         "transfer", help="run an evolved controller on the gantry (or sim) and compare with sim"
     )
-    move.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
-    move.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
-    move.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
-    move.add_argument("--camera", help="camera: a device index, a video file or a URL")
-    move.add_argument(
+    transfer.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
+    transfer.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
+    transfer.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
+    transfer.add_argument("--camera", help="camera: a device index, a video file or a URL")
+    transfer.add_argument(
         "--calibration", help="the camera's calibration TOML (hal/gantry/calibration.py)"
     )
-    move.add_argument("--gantry-config", help="gantry TOML (default: configs/gantry.toml values)")
-    move.add_argument(
+    transfer.add_argument(
+        "--gantry-config", help="gantry TOML (default: configs/gantry.toml values)"
+    )
+    transfer.add_argument(
         "--start", help="start pose x,y,heading (default: a near-wall pose drawn from --seed)"
     )
-    move.add_argument("--steps", type=_positive_int, default=100, help="default 100")
-    move.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
-    move.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
-    move.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
-    move.add_argument(
-        "--camera-timeout", type=_positive_float, default=None, metavar="SECONDS",
+    transfer.add_argument("--steps", type=_positive_int, default=100, help="default 100")
+    transfer.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
+    transfer.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
+    transfer.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
+    transfer.add_argument(
+        "--camera-timeout",
+        type=_positive_float,
+        default=None,
+        metavar="SECONDS",
         help="how long a step waits for a new camera frame before the run stops (default 1; "
         "more on a slow camera or a busy computer)",
-    )  # fmt: skip
-    move.add_argument(
-        "--on-alarm", choices=("refuse", "unlock", "home"),
+    )
+    transfer.add_argument(
+        "--on-alarm",
+        choices=("refuse", "unlock", "home"),
         help="if the gantry is in Alarm at connect (overrides serial.on_alarm_at_start; "
         "a lost position always needs home)",
-    )  # fmt: skip
-    move.set_defaults(run=_transfer)
+    )
+    transfer.set_defaults(run=_transfer)
 
     emulate = commands.add_parser(
         "emulate-gantry", help="a GRBL gantry on a pseudo-terminal and its MJPEG camera"
@@ -563,8 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--n", type=_positive_int, help="trials (default 480)")
     score.add_argument("--seed", type=_non_negative, help="default 0")
     score.set_defaults(run=_bench_score)
-    cross = which.add_parser("crossover", help="SAGA crossover time against the plain LCS")
-    cross.set_defaults(run=_bench_crossover)
+    crossover = which.add_parser("crossover", help="SAGA crossover time against the plain LCS")
+    crossover.set_defaults(run=_bench_crossover)
     evaluation = which.add_parser("evaluation", help="a generation's evaluation against physics")
     evaluation.add_argument("--rounds", type=_positive_int, help="timed rounds (default 5)")
     evaluation.set_defaults(run=_bench_evaluation)

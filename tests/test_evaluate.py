@@ -5,9 +5,14 @@ import pytest
 
 from sagabot.evolution.controller.genotype import EYE_BITS, Genotype, random_genotype
 from sagabot.evolution.controller.network import NetworkParams
-from sagabot.evolution.evaluate import TrialDraws, TrialParams, draw_trials, evaluate, fitness
+from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.executors.local import LocalExecutor
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.task import FitnessParams, Task, TrialDraws, TrialParams
+
+
+def draw_trials(rng, individuals, trials):
+    return Task(trials).draw(rng, individuals)
+
 
 #: 12 unit markers and nothing else: a network without links, which never drives the wheels.
 STILL = Genotype(
@@ -36,17 +41,14 @@ def test_staying_pinned_at_the_wall_scores_about_nothing():
     assert (scores < 1e-3).all()
 
 
-def test_fitness_is_the_worst_trial():
-    assert fitness(np.array([[80.0, 3.0, 50.0], [10.0, 11.0, 12.0]])).tolist() == [3.0, 10.0]
-
-
 def test_scores_do_not_depend_on_how_the_population_is_split():
     rng = np.random.default_rng(0)
     population = [random_genotype(rng) for _ in range(6)]
-    draws = draw_trials(rng, 6, TrialParams(trials=3, steps=30))
-    whole = evaluate(population, draws, steps=30)
+    task = Task(TrialParams(trials=3, steps=30))
+    draws = task.draw(rng, 6)
+    whole = evaluate(population, draws, task=task)
     parts = np.concatenate(
-        [evaluate(population[i : i + 2], draws.chunk(i, i + 2), steps=30) for i in (0, 2, 4)]
+        [evaluate(population[i : i + 2], draws.chunk(i, i + 2), task=task) for i in (0, 2, 4)]
     )
     np.testing.assert_array_equal(whole, parts)
 
@@ -54,11 +56,12 @@ def test_scores_do_not_depend_on_how_the_population_is_split():
 def test_the_fitness_given_scores_the_trials_here_and_in_pool_workers():
     rng = np.random.default_rng(2)
     population = [random_genotype(rng) for _ in range(3)]
-    draws = draw_trials(rng, 3, TrialParams(trials=2, steps=15))
-    s4 = FitnessParams(s=4.0)
-    expected = evaluate(population, draws, steps=15, fitness=s4)
-    assert not np.allclose(expected, evaluate(population, draws, steps=15))
-    options = {"steps": 15, "params": NetworkParams(), "fitness": s4}
+    trials = TrialParams(trials=2, steps=15)
+    draws = Task(trials).draw(rng, 3)
+    s4 = Task(trials, FitnessParams(s=4.0))
+    expected = evaluate(population, draws, task=s4)
+    assert not np.allclose(expected, evaluate(population, draws, task=Task(trials)))
+    options = {"task": s4, "params": NetworkParams()}
     for workers in (1, 2):
         with LocalExecutor(workers) as executor:
             np.testing.assert_array_equal(executor.evaluate(population, draws, **options), expected)

@@ -27,8 +27,8 @@ import pytest
 from sagabot.cli import main
 from sagabot.evolution.controller.genotype import random_genotype
 from sagabot.evolution.controller.network import NetworkParams
-from sagabot.evolution.evaluate import TrialParams, draw_trials
 from sagabot.evolution.executors.local import LocalExecutor
+from sagabot.evolution.task import Task, TrialParams
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A run that takes seconds: 4 individuals, 2 trials of 10 timesteps, 2 generations.
@@ -43,8 +43,9 @@ MARK = "SAGABOT_TEST_RUN"
 def test_scores_are_identical_for_any_worker_count():
     rng = np.random.default_rng(0)
     population = [random_genotype(rng) for _ in range(5)]
-    draws = draw_trials(rng, 5, TrialParams(trials=2, steps=15))
-    options = {"steps": 15, "params": NetworkParams(), "fitness": None}
+    task = Task(TrialParams(trials=2, steps=15))
+    draws = task.draw(rng, 5)
+    options = {"task": task, "params": NetworkParams()}
     results = []
     for workers in (1, 2, 3):
         with LocalExecutor(workers) as executor:
@@ -184,8 +185,9 @@ def test_ray_gives_the_same_fitnesses_as_the_local_executor(ray_cluster, monkeyp
     joining(monkeypatch, tmp_path, ray_cluster.token)
     rng = np.random.default_rng(1)
     population = [random_genotype(rng) for _ in range(7)]
-    draws = draw_trials(rng, 7, TrialParams(trials=2, steps=15))
-    options = {"steps": 15, "params": NetworkParams(), "fitness": None}
+    task = Task(TrialParams(trials=2, steps=15))
+    draws = task.draw(rng, 7)
+    options = {"task": task, "params": NetworkParams()}
     local = LocalExecutor(1).evaluate(population, draws, **options)
     with RayExecutor(ray_cluster.address, chunk=3) as executor:
         remote = executor.evaluate(population, draws, **options)
@@ -209,8 +211,9 @@ def test_a_local_ray_cluster_leaves_nothing_behind(monkeypatch, tmp_path):
     monkeypatch.setenv(MARK, mark := uuid.uuid4().hex)
     rng = np.random.default_rng(2)
     population = [random_genotype(rng) for _ in range(3)]
-    draws = draw_trials(rng, 3, TrialParams(trials=2, steps=10))
-    options = {"steps": 10, "params": NetworkParams(), "fitness": None}
+    task = Task(TrialParams(trials=2, steps=10))
+    draws = task.draw(rng, 3)
+    options = {"task": task, "params": NetworkParams()}
     try:
         with RayExecutor(chunk=2) as executor:
             assert os.environ["RAY_AUTH_TOKEN"] != "the-users-own"

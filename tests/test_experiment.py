@@ -13,8 +13,9 @@ import pytest
 
 from sagabot.cli import main
 from sagabot.evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
-from sagabot.evolution.evaluate import draw_trials, evaluate
+from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.experiment import Experiment, RunError, start_states
+from sagabot.evolution.task import Task
 from tests.children import child
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,10 +86,11 @@ def test_a_runs_fitness_scores_its_evaluation(tmp_path):
     config = small_config(**{"fitness.s": 4.0, "run.generations": 1})
     Experiment(tmp_path / "run", config, report=lambda line: None).run()
     state = start_states(config)[0]
-    draws = draw_trials(state.rng, len(state.genotypes), config.trials)
-    options = {"steps": config.trials.steps, "params": config.network}
-    expected = evaluate(state.genotypes, draws, fitness=config.fitness, **options)
-    assert not np.allclose(expected, evaluate(state.genotypes, draws, **options))
+    draws = Task(config.trials).draw(state.rng, len(state.genotypes))
+    task = Task(config.trials, config.fitness)
+    expected = evaluate(state.genotypes, draws, task=task, params=config.network)
+    paper = evaluate(state.genotypes, draws, task=Task(config.trials), params=config.network)
+    assert not np.allclose(expected, paper)
     recorded = json.loads((tmp_path / "run/populations/p0/g000.json").read_text())
     np.testing.assert_allclose([i["scores"] for i in recorded["individuals"]], expected)
 

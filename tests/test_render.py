@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-# model.render before model.world: it sets MUJOCO_GL=egl before mujoco is first imported.
+from sagabot.evolution.figures import plot_trajectory
 from sagabot.model import render
 from sagabot.model.render import (
     TopView,
     TrialRecorder,
     TrialRenderer,
-    plot_trajectory,
     write_trial_frame,
     write_trial_video,
 )

@@ -9,9 +9,10 @@ import pytest
 from sagabot.cli import main
 from sagabot.evolution.config import ExperimentConfig, to_toml
 from sagabot.evolution.controller.genotype import random_genotype
-from sagabot.evolution.evaluate import TrialParams, draw_trials, evaluate
-from sagabot.evolution.replay import load_genotype, replay
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.evaluate import evaluate
+from sagabot.evolution.replay import replay
+from sagabot.evolution.source import load_genotype
+from sagabot.evolution.task import FitnessParams, Task, TrialParams
 
 
 @pytest.fixture
@@ -26,8 +27,9 @@ def test_replay_scores_as_evaluation_does_and_writes_its_figures(genotype_file, 
     genotype, path = genotype_file
     conditions = TrialParams(trials=2, steps=20)
     made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
-    draws = draw_trials(np.random.default_rng(3), 1, conditions)
-    np.testing.assert_allclose(made.scores, evaluate([genotype], draws, steps=20)[0])
+    task = Task(conditions)
+    draws = task.draw(np.random.default_rng(3), 1)
+    np.testing.assert_array_equal(made.scores, evaluate([genotype], draws, task=task)[0])
     for figure in (made.trajectory, made.activity):
         assert cv2.imread(str(figure)) is not None
     capture = cv2.VideoCapture(str(made.video))
@@ -43,10 +45,10 @@ def test_replay_and_evaluation_score_with_the_runs_fitness(genotype_file, tmp_pa
     (path.parent / "config.toml").write_text(to_toml(ExperimentConfig(fitness=fitness)))
     conditions = TrialParams(trials=2, steps=20)
     made = replay(path, tmp_path / "out", trials=2, seed=3, conditions=conditions)
-    draws = draw_trials(np.random.default_rng(3), 1, conditions)
-    evaluated = evaluate([genotype], draws, steps=20, fitness=fitness)[0]
-    np.testing.assert_allclose(made.scores, evaluated)
-    assert not np.allclose(evaluated, evaluate([genotype], draws, steps=20)[0])
+    draws = Task(conditions).draw(np.random.default_rng(3), 1)
+    evaluated = evaluate([genotype], draws, task=Task(conditions, fitness))[0]
+    np.testing.assert_array_equal(made.scores, evaluated)
+    assert not np.allclose(evaluated, evaluate([genotype], draws, task=Task(conditions))[0])
 
 
 def test_replay_reads_a_run_directory(tmp_path, capsys):

@@ -111,13 +111,13 @@ def test_every_injected_fault_stops_motion_with_a_clear_error_and_keeps_the_trac
         try:
             robot = connect(emulator, camera, grabber=grabber, camera_timeout=1.0 if quick else 3.0)
 
-            def on_step(t, _trace):
-                if t == 4:
+            def on_step(step):
+                if step.t == 4:
                     _inject(fault, emulator, camera)
 
             with pytest.raises(kind, match=message), robot:
-                transfer(EVOLVED, tmp_path, robot, label="gantry", start=START, steps=40,
-                         on_step=on_step)  # fmt: skip
+                options = {"label": "gantry", "start": START, "steps": 40, "on_step": on_step}
+                transfer(EVOLVED, tmp_path, robot, **options)
             assert robot.closed
             assert wait_stopped(emulator, 2.0), "the machine kept moving"
         finally:
@@ -146,7 +146,8 @@ def test_the_simulator_is_a_backend_too(tmp_path):
 
 
 def test_a_start_outside_the_arena_is_refused_before_anything_moves(tmp_path):
-    with SimBackend(1) as robot, pytest.raises(ValueError, match=r"start\[0\].*arena centre"):
+    refused = pytest.raises(ValueError, match=r"start \(19, 0\) is 19.00 from the arena centre")
+    with SimBackend(1) as robot, refused:
         transfer(EVOLVED, tmp_path, robot, label="sim", start=[19.0, 0.0, 0.0])
 
 

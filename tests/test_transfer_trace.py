@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sagabot.evolution.replay import load_genotype
+from sagabot.evolution.source import load_genotype
 from sagabot.evolution.task import FitnessParams
 from sagabot.evolution.transfer import run_controller
 from sagabot.evolution.trial import TRACE_COLUMNS
@@ -114,7 +114,7 @@ def test_the_trace_grows_in_place_a_row_per_step_and_is_fsynced_at_the_end(
     path = tmp_path.resolve() / "trace.csv"
     seen = []
 
-    def on_step(t, _trace):
+    def on_step(_step):
         _, rows = _data_rows(path.read_text())
         seen.append((path.stat().st_ino, len(rows), int(rows[-1][0])))
 

@@ -7,26 +7,42 @@ import numpy as np
 import pytest
 
 from sagabot.cli import main
-from sagabot.evolution.controller import handwritten
-from sagabot.evolution.task import PAPER_FITNESS, FitnessParams, pose_scores
-from sagabot.evolution.trial import (
+from sagabot.evolution.bench import best_attainable_scores
+from sagabot.evolution.controller.batch import Controller, hand_written
+from sagabot.evolution.task import (
     NEAR_WALL_RADII,
-    TRACE_COLUMNS,
-    best_attainable_scores,
+    PAPER_TASK,
+    FitnessParams,
+    Task,
+    TrialDraws,
+    TrialParams,
     near_wall_poses,
-    run_trial,
 )
+from sagabot.evolution.trial import TRACE_COLUMNS, run_trial
 from sagabot.hal.sim import SimBackend
+
+pose_scores = PAPER_TASK.pose_scores
+
+
+def draws_at(poses, wall_height=15.0):
+    """One trial from each of ``poses`` (N, 3), noise seeds 0..N-1."""
+    poses = np.asarray(poses, dtype=float)
+    n = len(poses)
+    return TrialDraws(poses[:, None], np.full((n, 1), wall_height), np.arange(n)[:, None])
 
 
 def test_staying_at_the_centre_scores_100_and_at_the_wall_nothing():
-    assert pose_scores(np.zeros((100, 3)), PAPER_FITNESS).sum() == pytest.approx(100.0)
+    assert pose_scores(np.zeros((100, 3))).sum() == pytest.approx(100.0)
     wall = np.tile([0.0, 18.0, 1.0], (100, 1))
-    assert pose_scores(wall, PAPER_FITNESS).sum() == pytest.approx(0.0, abs=1e-4)
+    assert pose_scores(wall).sum() == pytest.approx(0.0, abs=1e-4)
     # The distance from the centre counts, not the heading; poses may be (x, y) alone.
-    assert pose_scores([0.6, -0.8, 2.0], PAPER_FITNESS) == pytest.approx(np.exp(-16 / 18**2))
-    raw = FitnessParams(s=4.0, normalised=False)
-    assert pose_scores([[0.3, 0.4]], raw) == pytest.approx([np.exp(-1.0)])
+    assert pose_scores([0.6, -0.8, 2.0]) == pytest.approx(np.exp(-16 / 18**2))
+    raw = Task(fitness=FitnessParams(s=4.0, normalised=False))
+    assert raw.pose_scores([[0.3, 0.4]]) == pytest.approx([np.exp(-1.0)])
+
+
+def test_fitness_is_the_worst_trial():
+    assert Task.worst(np.array([[80.0, 3.0, 50.0], [10.0, 11.0, 12.0]])).tolist() == [3.0, 10.0]
 
 
 @pytest.mark.parametrize(
@@ -50,11 +66,9 @@ def test_starts_lie_near_the_wall_at_any_heading():
 
 
 def braitenberg_scores(n, wall_height=15.0, seed=2):
+    draws = draws_at(near_wall_poses(np.random.default_rng(seed), n), wall_height)
     with SimBackend(n) as robots:
-        robots.set_eyes(np.full(n, handwritten.MOUNT), np.full(n, handwritten.ACCEPT))
-        robots.reset(near_wall_poses(np.random.default_rng(seed), n), wall_heights=wall_height)
-        trace = run_trial(robots, handwritten.braitenberg, 100)
-    return trace
+        return run_trial(robots, hand_written(n), PAPER_TASK, draws)
 
 
 def test_hand_written_controller_finds_the_centre_and_scores_in_between():
@@ -80,11 +94,9 @@ def test_trace_has_every_step_and_scores_the_pose_after_each():
 def test_trial_scores_follow_the_fitness_they_are_given():
     """A run's ``[fitness]`` (here s = 4 over raw arena units) sets the trace's scores."""
     starts = np.array([[0.3, 0.0, 0.0], [0.0, -0.6, 1.0], [0.5, 0.5, -2.0]])
+    task = Task(TrialParams(steps=5), FitnessParams(s=4.0, normalised=False))
     with SimBackend(3) as robots:
-        robots.reset(starts, wall_heights=15.0, seeds=1)
-        trace = run_trial(
-            robots, lambda _s: np.zeros((3, 2)), 5, fitness=FitnessParams(s=4.0, normalised=False)
-        )
+        trace = run_trial(robots, Controller(lambda _s: np.zeros((3, 2))), task, draws_at(starts))
     r = np.hypot(trace.poses[1:, :, 0], trace.poses[1:, :, 1])
     np.testing.assert_allclose(trace.scores, np.exp(-4.0 * r**2), rtol=1e-12)
     assert (trace.score < 4.0).all()  # the paper's E is about 5 this close to the centre
@@ -118,5 +130,5 @@ def test_sagabot_trial_refuses_bad_arguments(tmp_path, capsys):
         main(["trial", "--out", str(tmp_path), "--seed", "-3"])
     assert "--seed" in capsys.readouterr().err
     assert main(["trial", "--out", str(tmp_path), "--wall-height", "50"]) == 2
-    assert "wall_heights must be <= 40" in capsys.readouterr().err
+    assert "wall heights must lie in [5, 40]" in capsys.readouterr().err
     assert not list(tmp_path.iterdir()), "nothing written for a refused trial"

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sagabot.hal.api import TACTILE_ORDER
 from sagabot.model import noise
 
 N_TACTILE = 6
@@ -38,6 +39,16 @@ FIRST_OUTPUT = N_INPUTS
 FIRST_HIDDEN = N_INPUTS + N_OUTPUTS
 EXCITATORY = 0
 INHIBITORY = 1
+#: The names of the fixed units, in unit order: the paper's tactile inputs, the left and right
+#: photoreceptors, and the outputs in their motor pairs (left wheel = L+ - L-). Hidden units are
+#: H12, H13, ... (:func:`unit_names`).
+UNIT_NAMES = (*TACTILE_ORDER, "PL", "PR", "L+", "L-", "R+", "R-")
+
+
+def unit_names(n_units: int) -> tuple[str, ...]:
+    """The names of a network's first ``n_units`` units."""
+    hidden = tuple(f"H{u}" for u in range(FIRST_HIDDEN, n_units))
+    return (*UNIT_NAMES, *hidden)[:n_units]
 
 
 @dataclasses.dataclass(frozen=True)

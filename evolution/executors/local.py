@@ -27,8 +27,8 @@ import numpy as np
 
 from sagabot.evolution.controller.genotype import Genotype
 from sagabot.evolution.controller.network import NetworkParams
-from sagabot.evolution.evaluate import TrialDraws, evaluate
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.evaluate import evaluate
+from sagabot.evolution.task import Task, TrialDraws
 from sagabot.hal.sim import SimBackend
 
 
@@ -49,9 +49,8 @@ _WORLDS: dict[int, SimBackend] = {}
 def evaluate_chunk(
     genotypes: list[dict[str, str]],
     draws: TrialDraws,
-    steps: int,
+    task: Task,
     params: NetworkParams,
-    fitness: FitnessParams | None,
     nthread: int,
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
@@ -59,10 +58,7 @@ def evaluate_chunk(
     n = len(individuals) * draws.seeds.shape[1]
     if n not in _WORLDS:
         _WORLDS[n] = SimBackend(n, nthread=nthread)
-    return evaluate(
-        individuals, draws, steps=steps, params=params, backend=_WORLDS[n],
-        fitness=fitness,
-    )  # fmt: skip
+    return evaluate(individuals, draws, task=task, params=params, backend=_WORLDS[n])
 
 
 class Executor(Protocol):
@@ -73,9 +69,8 @@ class Executor(Protocol):
         genotypes: Sequence[Genotype],
         draws: TrialDraws,
         *,
-        steps: int,
+        task: Task,
         params: NetworkParams,
-        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray: ...
 
@@ -123,9 +118,8 @@ class LocalExecutor:
         genotypes: Sequence[Genotype],
         draws: TrialDraws,
         *,
-        steps: int,
+        task: Task,
         params: NetworkParams,
-        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray:
         """(P, T) scores of the genotypes under their draws."""
@@ -133,10 +127,10 @@ class LocalExecutor:
             n = draws.seeds.size
             if n not in self._worlds:
                 self._worlds[n] = SimBackend(n)
+            robots = self._worlds[n]
             return evaluate(
-                genotypes, draws, steps=steps, params=params, backend=self._worlds[n],
-                fitness=fitness, progress=progress,
-            )  # fmt: skip
+                genotypes, draws, task=task, params=params, backend=robots, progress=progress
+            )
         if self._pool is None:
             # spawn: the workers start clean, without this process's MuJoCo threads, and are
             # its own children, so that they can follow it if it is killed.
@@ -152,9 +146,8 @@ class LocalExecutor:
                 evaluate_chunk,
                 [g.to_dict() for g in genotypes[start:stop]],
                 draws.chunk(start, stop),
-                steps,
+                task,
                 params,
-                fitness,
                 1,
             )
             for start, stop in itertools.pairwise(bounds)

@@ -20,9 +20,8 @@ import numpy as np
 
 from sagabot.evolution.controller.genotype import Genotype
 from sagabot.evolution.controller.network import NetworkParams
-from sagabot.evolution.evaluate import TrialDraws
 from sagabot.evolution.executors.local import evaluate_chunk
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.task import Task, TrialDraws
 
 #: Individuals per Ray task: 15 x 8 trials = 120 robots, about a second of work, far above
 #: Ray's per-task overhead of about a millisecond.
@@ -84,9 +83,11 @@ class RayExecutor:
             prefix="sagabot-ray-", dir=os.environ.get("RAY_TMPDIR") or None
         )
         self._ray.init(
-            address="local", include_dashboard=False, logging_level="ERROR",
+            address="local",
+            include_dashboard=False,
+            logging_level="ERROR",
             _temp_dir=os.path.abspath(self._temp_dir),
-        )  # fmt: skip
+        )
 
     def _connect(self, address: str) -> None:
         _check_head_answers(address)
@@ -111,9 +112,8 @@ class RayExecutor:
         genotypes: Sequence[Genotype],
         draws: TrialDraws,
         *,
-        steps: int,
+        task: Task,
         params: NetworkParams,
-        fitness: FitnessParams | None,
         progress: Callable[[int, int], None] | None = None,
     ) -> np.ndarray:
         """(P, T) scores of the genotypes under their draws."""
@@ -123,9 +123,8 @@ class RayExecutor:
             self._actors[i % len(self._actors)].evaluate.remote(
                 [g.to_dict() for g in genotypes[start : start + self.chunk]],
                 draws.chunk(start, start + self.chunk),
-                steps,
+                task,
                 params,
-                fitness,
             )
             for i, start in enumerate(starts)
         ]

@@ -1,0 +1,78 @@
+"""A controller of N robots, as the one trial loop (``sagabot.evolution.trial``) runs it: the
+photoreceptors' mounting and acceptance angles of each robot, and a function from the sensors to
+the wheel commands; for evolved networks also every unit's activity, and the units' names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from sagabot.evolution.controller import handwritten
+from sagabot.evolution.controller.genotype import Genotype, decode
+from sagabot.evolution.controller.network import NetworkBatch, NetworkParams, unit_names
+from sagabot.hal.api import Sensors
+
+
+@dataclasses.dataclass
+class Controller:
+    """N robots' controller.
+
+    Attributes:
+      act: sensors -> (N, 2) wheel commands in [-1, 1].
+      eyes: (mount, accept), each (N,) radians; None leaves the backend's eyes as they are.
+      networks: the networks behind ``act`` where it is an evolved controller; their
+        ``activity`` is every unit's output after the last step.
+      units: the number of units of every robot's network where all have the same (one
+        genotype's trials): the activity's columns; 0 records no activity.
+    """
+
+    act: Callable[[Sensors], np.ndarray]
+    eyes: tuple[np.ndarray, np.ndarray] | None = None
+    networks: NetworkBatch | None = None
+    units: int = 0
+
+    def __call__(self, sensors: Sensors) -> np.ndarray:
+        return self.act(sensors)
+
+    @property
+    def unit_names(self) -> tuple[str, ...]:
+        """The names of the units whose activity a trace records (none for a plain function)."""
+        return unit_names(self.units) if self.units else ()
+
+    def activity(self) -> np.ndarray | None:
+        """(N, units) every unit's excitatory output after the last step, or None."""
+        if self.networks is None or not self.units:
+            return None
+        return self.networks.activity[:, : self.units].copy()
+
+
+def evolved(
+    genotypes: Sequence[Genotype],
+    keys: np.ndarray,
+    params: NetworkParams | None = None,
+    *,
+    trials: int = 1,
+) -> Controller:
+    """The controllers of N = len(genotypes) x ``trials`` robots: robot p * trials + t runs
+    genotype p (its trial t), the networks' noise keyed by ``keys`` (N,)."""
+    decoded = [decode(g) for g in genotypes]
+    mount = np.repeat([eyes.mount for eyes, _ in decoded], trials).astype(np.float64)
+    accept = np.repeat([eyes.accept for eyes, _ in decoded], trials).astype(np.float64)
+    networks = NetworkBatch([net for _, net in decoded for _ in range(trials)], keys, params)
+    return Controller(
+        act=lambda s: networks.step(s.tactile, s.photo),
+        eyes=(mount, accept),
+        networks=networks,
+        units=int(networks.n_units[0]) if len(set(networks.n_units.tolist())) == 1 else 0,
+    )
+
+
+def hand_written(n: int) -> Controller:
+    """The hand-written Braitenberg controller of N robots, with its own eyes."""
+    return Controller(
+        act=handwritten.braitenberg,
+        eyes=(np.full(n, handwritten.MOUNT), np.full(n, handwritten.ACCEPT)),
+    )
