@@ -1,6 +1,7 @@
 """`sagabot evolve` closes its executor however the run ends, and starts none for a run it
 refuses: the executor here is a spy that records what happened to it."""
 
+import shlex
 from typing import ClassVar
 
 import pytest
@@ -11,10 +12,9 @@ from sagabot.evolution.config import load_config
 from sagabot.evolution.executors.local import LocalExecutor
 from sagabot.evolution.experiment import Experiment
 
-TINY = [
-    "--set", "saga.population=4", "--set", "trials.trials=2", "--set", "trials.steps=5",
-    "--generations", "2", "--workers", "1",
-]  # fmt: skip
+TINY = shlex.split(
+    "--set saga.population=4 --set trials.trials=2 --set trials.steps=5 --generations 2 --workers 1"
+)
 
 
 class SpyExecutor(LocalExecutor):

@@ -12,6 +12,7 @@ import dataclasses
 import importlib
 import os
 import secrets
+import shlex
 import shutil
 import signal
 import subprocess
@@ -32,10 +33,9 @@ from sagabot.evolution.task import Task, TrialParams
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A run that takes seconds: 4 individuals, 2 trials of 10 timesteps, 2 generations.
-TINY = [
-    "--set", "saga.population=4", "--set", "trials.trials=2", "--set", "trials.steps=10",
-    "--generations", "2", "--seed", "5",
-]  # fmt: skip
+TINY = shlex.split(
+    "--set saga.population=4 --set trials.trials=2 --set trials.steps=10 --generations 2 --seed 5"
+)
 #: An environment variable the sagabot runs below carry, and so every process they start.
 MARK = "SAGABOT_TEST_RUN"
 
@@ -86,8 +86,12 @@ def fresh_env(home, **settings):
 def sagabot(*args, env):
     return subprocess.run(
         [sys.executable, "-m", "sagabot.cli", *args],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def ray_psutil():
@@ -138,12 +142,22 @@ def ray_cluster():
     log = root / "head.log"
     with log.open("w") as out:
         head = subprocess.Popen(
-            [ray_cli, "start", "--head", "--block", "--node-ip-address=127.0.0.1",
-             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-             "--disable-usage-stats", f"--temp-dir={root / 'ray'}"],
+            [
+                ray_cli,
+                "start",
+                "--head",
+                "--block",
+                "--node-ip-address=127.0.0.1",
+                f"--port={port}",
+                "--num-cpus=2",
+                "--include-dashboard=false",
+                "--disable-usage-stats",
+                f"--temp-dir={root / 'ray'}",
+            ],
             env=fresh_env(root / "home", RAY_AUTH_TOKEN_PATH=str(token)),
-            stdout=out, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
     started = []
     try:
         deadline = time.monotonic() + 120
@@ -246,8 +260,17 @@ def test_evolve_on_a_running_cluster_matches_the_local_executor(ray_cluster, loc
     (tmp_path / "home").mkdir()
     env = fresh_env(tmp_path / "home", RAY_AUTH_TOKEN_PATH=str(ray_cluster.token))
     out = tmp_path / "run"
-    done = sagabot("evolve", "--executor", "ray", "--address", ray_cluster.address, *TINY,
-                   "--out", str(out), env=env)  # fmt: skip
+    done = sagabot(
+        "evolve",
+        "--executor",
+        "ray",
+        "--address",
+        ray_cluster.address,
+        *TINY,
+        "--out",
+        str(out),
+        env=env,
+    )
     assert done.returncode == 0, done.stderr
     assert "best fitness" in done.stdout
     assert run_files(out) == local_run
@@ -278,8 +301,17 @@ def test_evolve_names_where_the_token_goes(ray_cluster, tmp_path, token):
     if token == "wrong":
         settings["RAY_AUTH_TOKEN_PATH"] = str(write_token(tmp_path / "other-token"))
     env = fresh_env(tmp_path / "home", **settings)
-    done = sagabot("evolve", "--executor", "ray", "--address", ray_cluster.address, *TINY,
-                   "--out", str(tmp_path / "run"), env=env)  # fmt: skip
+    done = sagabot(
+        "evolve",
+        "--executor",
+        "ray",
+        "--address",
+        ray_cluster.address,
+        *TINY,
+        "--out",
+        str(tmp_path / "run"),
+        env=env,
+    )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
     error = done.stderr.strip().splitlines()[-1]
@@ -296,8 +328,17 @@ def test_evolve_names_where_the_token_goes(ray_cluster, tmp_path, token):
 def test_evolve_says_so_at_once_when_no_cluster_answers(tmp_path):
     (tmp_path / "home").mkdir()
     address = f"127.0.0.1:{free_port()}"
-    done = sagabot("evolve", "--executor", "ray", "--address", address, *TINY,
-                   "--out", str(tmp_path / "run"), env=fresh_env(tmp_path / "home"))  # fmt: skip
+    done = sagabot(
+        "evolve",
+        "--executor",
+        "ray",
+        "--address",
+        address,
+        *TINY,
+        "--out",
+        str(tmp_path / "run"),
+        env=fresh_env(tmp_path / "home"),
+    )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
         f"sagabot evolve: error: no Ray cluster answers at {address} (Connection refused): "

@@ -19,9 +19,7 @@ from sagabot.evolution.task import Task
 from tests.children import child
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = [
-    "--set", "saga.population=6", "--set", "trials.trials=2", "--set", "trials.steps=15",
-]  # fmt: skip
+SMALL = ["--set", "saga.population=6", "--set", "trials.trials=2", "--set", "trials.steps=15"]
 
 
 def small_config(**overrides):
@@ -138,8 +136,11 @@ def test_resume_after_sigkill_ends_bit_identical(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     process = subprocess.Popen(
         [sys.executable, "-m", "sagabot.cli", *args, "--out", str(killed)],
-        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     with child(process):
         deadline = time.monotonic() + 60
         while not (killed / "populations/p1/g002.json").exists():
@@ -173,8 +174,12 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
     args = ["evolve", "--generations", "50", *SMALL, "--out", str(run)]
     process = subprocess.Popen(
         [sys.executable, "-m", "sagabot.cli", *args],
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     with child(process):
         deadline = time.monotonic() + 60
         while not (run / "populations/p0/g001.json").exists():

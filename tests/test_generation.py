@@ -46,10 +46,14 @@ def test_statistics_describe_the_generation(population):
 
 @pytest.mark.parametrize(
     ("kwargs", "word"),
-    [({"token_bits": 0}, "token_bits"), ({"eye_flips": 20}, "eye_flips"),
-     ({"flips_per_genotype": -1}, "flips_per_genotype"), ({"population": 1}, "population"),
-     ({"pressure": 3}, "pressure")],
-)  # fmt: skip
+    [
+        ({"token_bits": 0}, "token_bits"),
+        ({"eye_flips": 20}, "eye_flips"),
+        ({"flips_per_genotype": -1}, "flips_per_genotype"),
+        ({"population": 1}, "population"),
+        ({"pressure": 3}, "pressure"),
+    ],
+)
 def test_bad_parameters_are_refused(kwargs, word):
     with pytest.raises(ValueError, match=word):
         SagaParams(**kwargs)

@@ -40,8 +40,9 @@ def test_every_bit_string_decodes_to_a_well_formed_network():
             flips = rng.random(bits.size) < 0.01
             bits = np.where(flips, 1 - bits, bits)
             cut = int(rng.integers(0, bits.size + 1))
-            bits = np.concatenate([bits[:cut], rng.integers(0, 2, int(rng.integers(0, 40))),
-                                   bits[cut:]]).astype(np.uint8)  # fmt: skip
+            bits = np.concatenate(
+                [bits[:cut], rng.integers(0, 2, int(rng.integers(0, 40))), bits[cut:]]
+            ).astype(np.uint8)
             assert_well_formed(decode_network(bits))
             checked += 1
     assert checked >= 10_000

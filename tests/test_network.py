@@ -59,8 +59,15 @@ def test_inhibitory_output_ignores_inhibition():
     b, c = HIDDEN, HIDDEN + 1
     inputs = drive(2.0)
     inputs[:, 0] = 1.0
-    net = Network(2, [(PHOTO_LEFT, b, EXCITATORY), (0, b, INHIBITORY), (b, c, INHIBITORY),
-                      (PHOTO_LEFT, c, EXCITATORY)])  # fmt: skip
+    net = Network(
+        2,
+        [
+            (PHOTO_LEFT, b, EXCITATORY),
+            (0, b, INHIBITORY),
+            (b, c, INHIBITORY),
+            (PHOTO_LEFT, c, EXCITATORY),
+        ],
+    )
     trace = run(net, inputs, 6)
     assert (trace[2:, b] == 0).all() and (trace[3:, c] == 0).all()
 
@@ -107,8 +114,9 @@ def test_a_network_behaves_the_same_in_any_batch():
     nets = []
     for hidden in (0, 1, 3, 6):
         units = FIRST_HIDDEN + hidden
-        links = np.column_stack([rng.integers(0, units, 20), rng.integers(0, units, 20),
-                                 rng.integers(0, 2, 20)])  # fmt: skip
+        links = np.column_stack(
+            [rng.integers(0, units, 20), rng.integers(0, units, 20), rng.integers(0, 2, 20)]
+        )
         nets.append(Network(hidden, links))
     keys = np.arange(4, dtype=np.uint64) + 10
     inputs = rng.uniform(0, 1, (30, 4, 8))

@@ -132,15 +132,15 @@ def test_every_injected_fault_stops_motion_with_a_clear_error_and_keeps_the_trac
 def test_a_little_latency_is_tolerated(tmp_path):
     with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         emulator.faults.latency = 0.03
-        made = transfer(EVOLVED, tmp_path, robot, label="gantry", start=START, steps=15,
-                        compare=False)  # fmt: skip
+        made = transfer(
+            EVOLVED, tmp_path, robot, label="gantry", start=START, steps=15, compare=False
+        )
     assert made.steps == 15
 
 
 def test_the_simulator_is_a_backend_too(tmp_path):
     with SimBackend(1) as robot:
-        made = transfer(EVOLVED, tmp_path, robot, label="sim", start=START, steps=30,
-                        compare=False)  # fmt: skip
+        made = transfer(EVOLVED, tmp_path, robot, label="sim", start=START, steps=30, compare=False)
     assert made.steps == 30 and made.sim_score is None
     assert len(_rows(made.trace)) == 30
 
@@ -154,16 +154,21 @@ def test_a_start_outside_the_arena_is_refused_before_anything_moves(tmp_path):
 def _sagabot(*args, **kwargs):
     env = {**os.environ, "MUJOCO_GL": "egl"}
     return subprocess.Popen(
-        [sys.executable, "-m", "sagabot.cli", *args], env=env, text=True,
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, **kwargs,
-    )  # fmt: skip
+        [sys.executable, "-m", "sagabot.cli", *args],
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        **kwargs,
+    )
 
 
 def test_the_commands_as_a_user_runs_them(tmp_path):
     """`sagabot emulate-gantry` in one process, `sagabot transfer` in another."""
     root = Path(__file__).resolve().parent.parent
-    emulator = _sagabot("emulate-gantry", "--out", str(tmp_path / "emu"), "--camera-port", "0",
-                        cwd=root)  # fmt: skip
+    emulator = _sagabot(
+        "emulate-gantry", "--out", str(tmp_path / "emu"), "--camera-port", "0", cwd=root
+    )
     with child(emulator):
         _run_beside(emulator, tmp_path, root)
         emulator.send_signal(signal.SIGINT)
@@ -183,10 +188,22 @@ def _run_beside(emulator, tmp_path, root):
     time.sleep(0.3)
     setup = json.loads(info.read_text())
     run = _sagabot(
-        "transfer", str(EVOLVED), "--port", setup["port"], "--camera", setup["camera"],
-        "--calibration", setup["calibration"], "--start", "15,3,2", "--steps", "12",
-        "--out", str(tmp_path / "out"), cwd=root,
-    )  # fmt: skip
+        "transfer",
+        str(EVOLVED),
+        "--port",
+        setup["port"],
+        "--camera",
+        setup["camera"],
+        "--calibration",
+        setup["calibration"],
+        "--start",
+        "15,3,2",
+        "--steps",
+        "12",
+        "--out",
+        str(tmp_path / "out"),
+        cwd=root,
+    )
     with child(run):
         output, _ = run.communicate(timeout=120)
     assert run.returncode == 0, output
@@ -198,8 +215,10 @@ def _run_beside(emulator, tmp_path, root):
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
-        (["transfer", str(EVOLVED), "--backend", "sim", "--start=25,3,0"],
-         ["--start (25, 3) is 25.18 from the arena centre"]),
+        (
+            ["transfer", str(EVOLVED), "--backend", "sim", "--start=25,3,0"],
+            ["--start (25, 3) is 25.18 from the arena centre"],
+        ),
         (["transfer", "no/such/run", "--backend", "sim"], ["no/such/run does not exist"]),
         (["transfer", str(EVOLVED)], ["--backend gantry needs --port, --camera, --calibration"]),
         (["transfer", str(EVOLVED), "--start", "1,2"], ["--start must be x,y,heading"]),
@@ -208,7 +227,7 @@ def _run_beside(emulator, tmp_path, root):
         (["emulate-gantry", "--fault", "alarm=99"], ["fault alarm must be a GRBL alarm code"]),
         (["emulate-gantry", "--fault", "speed=3"], ["--fault must be KEY=VALUE"]),
     ],
-)  # fmt: skip
+)
 def test_bad_command_lines_get_one_clear_error_and_nothing_is_written(
     argv, words, tmp_path, capsys, monkeypatch
 ):
