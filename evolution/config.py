@@ -2,31 +2,44 @@
 
 A file has the tables ``[run]``, ``[trials]``, ``[saga]``, ``[network]``, ``[genotype]`` and
 ``[fitness]``; every key is optional (the defaults are the paper's values, and ours where the paper
-is silent) and every key is checked: an unknown table or key, or a value of the wrong type, is an
-error naming it and the expected type. ``trials.wall_height = "varying"`` draws each trial's wall
-height from ``trials.wall_range``. The resolved configuration is written back as TOML into every
-run directory.
+is silent) and every key is checked (``sagabot.files.config``): an unknown table or key, or a value
+of the wrong type, is an error naming the file, the key and what was expected.
+``trials.wall_height = "varying"`` draws each trial's wall height from ``trials.wall_range``. The
+resolved configuration is written back as TOML into every run directory.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import tomllib
-import types
-import typing
 from pathlib import Path
 
+from sagabot.evolution.controller.genotype import INITIAL_BITS
 from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.evaluate import TrialParams
 from sagabot.evolution.saga.generation import SagaParams
 from sagabot.evolution.task import FitnessParams
+from sagabot.files.config import NO_FILE, ConfigError, from_table, read_toml, to_table, toml_text
 
+__all__ = [
+    "VARYING",
+    "ConfigError",
+    "ExperimentConfig",
+    "GenotypeParams",
+    "RunParams",
+    "config_from_dict",
+    "config_to_dict",
+    "file_matches",
+    "load_config",
+    "parse_overrides",
+    "to_toml",
+]
+
+#: ``trials.wall_height`` of a run whose trials draw their wall heights (None in TrialParams).
 VARYING = "varying"
 MIN_INITIAL_BITS = 112
-
-
-class ConfigError(ValueError):
-    """A configuration file or override is wrong; the message says where and what."""
+#: The source errors name for overrides (``sagabot evolve --set``).
+OVERRIDES = "--set"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,21 +53,21 @@ class RunParams:
     def __post_init__(self) -> None:
         for name in ("populations", "generations"):
             if getattr(self, name) < 1:
-                raise ConfigError(f"run.{name} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(f"must be >= 1, got {getattr(self, name)}", where=name)
         if self.seed < 0:
-            raise ConfigError(f"run.seed must be >= 0, got {self.seed}")
+            raise ConfigError(f"must be >= 0, got {self.seed}", where="seed")
 
 
 @dataclasses.dataclass(frozen=True)
 class GenotypeParams:
-    initial_bits: int = 1000
+    initial_bits: int = INITIAL_BITS
     """Network chromosome length in generation 0 (*paper*: about 1000)."""
 
     def __post_init__(self) -> None:
         if self.initial_bits < MIN_INITIAL_BITS:
             raise ConfigError(
-                f"genotype.initial_bits must be >= {MIN_INITIAL_BITS} (12 + 2 unit markers), "
-                f"got {self.initial_bits}"
+                f"must be >= {MIN_INITIAL_BITS} (12 + 2 unit markers), got {self.initial_bits}",
+                where="initial_bits",
             )
 
 
@@ -68,143 +81,76 @@ class ExperimentConfig:
     fitness: FitnessParams = dataclasses.field(default_factory=FitnessParams)
 
     def __post_init__(self) -> None:
-        bits = self.genotype.initial_bits
-        if not self.saga.min_bits <= bits <= self.saga.max_bits:
+        bits, low, high = self.genotype.initial_bits, self.saga.min_bits, self.saga.max_bits
+        if not low <= bits <= high:
             raise ConfigError(
-                f"genotype.initial_bits = {bits} must lie within saga.min_bits = "
-                f"{self.saga.min_bits} and saga.max_bits = {self.saga.max_bits}, or no "
-                "crossover child would be kept"
+                f"must lie within saga.min_bits = {low} and saga.max_bits = {high}, or no "
+                f"crossover child would be kept, got {bits}",
+                where="genotype.initial_bits",
             )
 
 
-def _type_name(hint: object) -> str:
-    if hint is float:
-        return "a number"
-    if hint is int:
-        return "an integer"
-    if hint is bool:
-        return "true or false"
-    if typing.get_origin(hint) is tuple:
-        return "an array of two numbers"
-    if _is_optional_float(hint):
-        return f'a number or "{VARYING}"'
-    return str(hint)
+def config_from_dict(data: dict[str, object], *, source: str = NO_FILE) -> ExperimentConfig:
+    """Check and build a configuration from parsed TOML tables (errors name ``source``)."""
+    return from_table(ExperimentConfig, data, source=source, none=VARYING)
 
 
-def _is_optional_float(hint: object) -> bool:
-    return isinstance(hint, types.UnionType) and set(typing.get_args(hint)) == {float, type(None)}
+def config_to_dict(config: ExperimentConfig) -> dict[str, dict[str, object]]:
+    """Plain nested data, every key written out (for TOML, and JSON checkpoints);
+    ``config_from_dict`` reads it back."""
+    return to_table(config, none=VARYING)
 
 
-def _convert(where: str, hint: object, value: object) -> object:
-    """``value`` as the field's type, or ConfigError naming ``where`` and the expected type."""
-    wrong = ConfigError(f"{where} must be {_type_name(hint)}, got {value!r}")
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise wrong
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise wrong
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise wrong
-        return float(value)
-    if _is_optional_float(hint):
-        if value == VARYING:
-            return None
-        return _convert(where, float, value) if not isinstance(value, str) else _raise(wrong)
-    if typing.get_origin(hint) is tuple:
-        if not isinstance(value, list | tuple) or len(value) != 2:
-            raise wrong
-        return tuple(_convert(f"{where}[{i}]", float, v) for i, v in enumerate(value))
-    raise TypeError(f"no conversion for {hint}")
+def to_toml(config: ExperimentConfig) -> str:
+    """The resolved configuration as TOML, every key written out."""
+    return toml_text(config, none=VARYING)
 
 
-def _raise(error: Exception) -> typing.NoReturn:
-    raise error
-
-
-def _build(cls: type, table: str, values: dict[str, object]) -> object:
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    for key in values:
-        if key not in names:
-            raise ConfigError(f"unknown key {table}.{key}; {table} has: {', '.join(sorted(names))}")
-    kwargs = {k: _convert(f"{table}.{k}", hints[k], v) for k, v in values.items()}
-    try:
-        return cls(**kwargs)
-    except ConfigError:
-        raise
-    except ValueError as error:
-        raise ConfigError(f"[{table}] {error}") from error
-
-
-def config_from_dict(data: dict[str, object]) -> ExperimentConfig:
-    """Check and build a configuration from parsed TOML tables."""
-    tables = {f.name: f for f in dataclasses.fields(ExperimentConfig)}
-    hints = typing.get_type_hints(ExperimentConfig)
-    built = {}
-    for table, values in data.items():
-        if table not in tables:
-            raise ConfigError(f"unknown table [{table}]; expected: {', '.join(tables)}")
-        if not isinstance(values, dict):
-            raise ConfigError(f"[{table}] must be a table, got {values!r}")
-        built[table] = _build(hints[table], table, values)
-    return ExperimentConfig(**built)
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``{"table.key": value}`` of ``table.key=value`` items (``sagabot evolve --set``): the
+    value is read as TOML, or kept as a bare word (such as varying) if it is not TOML."""
+    overrides: dict[str, object] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ConfigError(f"expected table.key=value, got {item!r}", source=OVERRIDES)
+        try:
+            overrides[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            overrides[key.strip()] = text.strip()
+    return overrides
 
 
 def load_config(
     path: str | Path | None = None, overrides: dict[str, object] | None = None
 ) -> ExperimentConfig:
     """The configuration of a TOML file (None: all defaults), with ``overrides`` such as
-    ``{"run.generations": 10}`` applied on top."""
-    data: dict[str, dict[str, object]] = {}
-    if path is not None:
-        try:
-            with open(path, "rb") as f:
-                data = tomllib.load(f)
-        except tomllib.TOMLDecodeError as error:
-            raise ConfigError(f"{path}: not valid TOML: {error}") from error
-    for dotted, value in (overrides or {}).items():
+    ``{"run.generations": 10}`` applied on top. An error names the file, or ``--set`` where it is
+    in an override's key or table (or there is no file)."""
+    data = {} if path is None else read_toml(path, what="experiment config")
+    overrides = overrides or {}
+    for dotted, value in overrides.items():
         table, _, key = dotted.partition(".")
-        if not key:
-            raise ConfigError(f"an override must be table.key, got {dotted!r}")
-        data.setdefault(table, {})[key] = value
-    return config_from_dict(data)
+        if not (table and key):
+            raise ConfigError(f"expected table.key, got {dotted!r}", source=OVERRIDES)
+        values = data.setdefault(table, {})
+        if isinstance(values, dict):
+            values[key] = value
+    if path is None:
+        return config_from_dict(data, source=OVERRIDES if overrides else NO_FILE)
+    try:
+        return config_from_dict(data, source=str(path))
+    except ConfigError as error:
+        where = error.where
+        if where and (where in overrides or any(k.startswith(f"{where}.") for k in overrides)):
+            raise ConfigError(error.problem, where=where, source=OVERRIDES) from error
+        raise
 
 
-def to_toml(config: ExperimentConfig) -> str:
-    """The resolved configuration as TOML, every key written out."""
-    lines = []
-    for table in dataclasses.fields(config):
-        lines.append(f"[{table.name}]")
-        section = getattr(config, table.name)
-        for field in dataclasses.fields(section):
-            lines.append(f"{field.name} = {_toml_value(getattr(section, field.name))}")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def _toml_value(value: object) -> str:
-    if value is None:
-        return f'"{VARYING}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def config_to_dict(config: ExperimentConfig) -> dict[str, dict[str, object]]:
-    """Plain nested data (for JSON checkpoints); ``config_from_dict`` reads it back."""
-    return {
-        table.name: {
-            f.name: (VARYING if (v := getattr(getattr(config, table.name), f.name)) is None
-                     else list(v) if isinstance(v, tuple) else v)
-            for f in dataclasses.fields(getattr(config, table.name))
-        }
-        for table in dataclasses.fields(config)
-    }  # fmt: skip
+def file_matches(path: str | Path, config: ExperimentConfig) -> bool:
+    """Whether the TOML file at ``path`` holds ``config`` (whatever its layout and comments: a
+    run directory's config.toml from an older sagabot lays its arrays out on one line)."""
+    try:
+        return load_config(path) == config
+    except ConfigError:
+        return False

@@ -28,7 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sagabot.evolution.config import ExperimentConfig, config_from_dict, config_to_dict, to_toml
+from sagabot.evolution.config import (
+    ExperimentConfig,
+    config_from_dict,
+    config_to_dict,
+    file_matches,
+    to_toml,
+)
 from sagabot.evolution.controller.genotype import Genotype, decode, random_genotype
 from sagabot.evolution.evaluate import TrialDraws, draw_trials, fitness
 from sagabot.evolution.executors.local import Executor, LocalExecutor
@@ -153,7 +159,7 @@ class Experiment:
         ):
             raise RunError(f"{path} does not match its configuration's population sizes")
         on_disk = self.directory / "config.toml"
-        if on_disk.is_file() and on_disk.read_text() != to_toml(config):
+        if on_disk.is_file() and not file_matches(on_disk, config):
             raise RunError(
                 f"{on_disk} differs from the configuration in {path}: the run directory was "
                 "edited; restore config.toml or start a new run"

@@ -39,9 +39,7 @@ def _trial(args: argparse.Namespace) -> int:
 
 
 def _evolve(args: argparse.Namespace) -> int:
-    import tomllib
-
-    from sagabot.evolution.config import load_config
+    from sagabot.evolution.config import load_config, parse_overrides
     from sagabot.evolution.experiment import Experiment, refuse_existing_run
 
     # Everything that can refuse the run is checked before an executor (perhaps a cluster)
@@ -60,15 +58,7 @@ def _evolve(args: argparse.Namespace) -> int:
             )
         experiment = Experiment(args.resume)  # reads and checks the run; changes nothing
     else:
-        overrides = {}
-        for item in args.set:
-            key, sep, text = item.partition("=")
-            if not sep:
-                raise ValueError(f"--set takes table.key=value, got {item!r}")
-            try:
-                overrides[key.strip()] = tomllib.loads(f"v = {text}")["v"]
-            except tomllib.TOMLDecodeError:
-                overrides[key.strip()] = text  # a bare word, such as varying
+        overrides = parse_overrides(args.set)
         for key, value in (
             ("run.generations", args.generations),
             ("run.populations", args.populations),

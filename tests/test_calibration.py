@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; no display in CI
 
@@ -123,56 +124,68 @@ def test_a_hand_written_calibration_loads(tmp_path):
     np.testing.assert_array_equal(view.rotation, view_rotation(0.0))
 
 
+ROT = r"must be a 3 x 3 rotation matrix"
+FRAME = r"must lie inside the 96 x 96 frame"
+
+
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
-        ("threshold = 0.5\n", "threshold = 0.5\ncolour = 1\n", r"unknown keys \['colour'\]"),
-        ('name = "front"', 'name = "front"\nskew = 0.0', r"views\[0\].*unknown keys \['skew'\]"),
-        ("height = 96\n", "", r"missing key 'height'"),
-        ("fx = 40.0\n", "", r"views\[0\].*missing keys \['fx'\]"),
-        ("width = 96", "width = 0", r"width must be a positive integer"),
-        ("width = 96", "width = 96.0", r"width must be a positive integer"),
-        ("crop = [0, 0, 96, 96]", "crop = [10, 0, 96, 96]", r"views\[0\] \('front'\)\.crop"),
-        ("crop = [0, 0, 96, 96]", "crop = [0, 0, 96, 97]", r"views\[0\] \('front'\)\.crop"),
-        ("crop = [0, 0, 96, 96]", "crop = [-1, 0, 96, 96]", r"views\[0\] \('front'\)\.crop"),
-        ("crop = [0, 0, 96, 96]", "crop = [0, 0, 96]", r"views\[0\]\.crop must be 4 integers"),
-        ("crop = [0, 0, 96, 96]", "crop = [0.0, 0, 96, 96]", r"views\[0\]\.crop must be 4 int"),
-        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.0, -2.0], [-1.0", r"views\[0\] \('front'\)\.rotation"),
-        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.0, 1.0], [-1.0", r"views\[0\] \('front'\)\.rotation"),
-        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.1, -1.0], [-1.0", r"views\[0\] \('front'\)\.rotation"),
-        (", [0.0, 1.0, 0.0]]", "]", r"views\[0\]\.rotation must be 3 rows of 3"),
-        ("threshold = 0.5", "threshold = 0.0", r"threshold must be in \(0, 1\)"),
-        ("threshold = 0.5", "threshold = 1.0", r"threshold must be in \(0, 1\)"),
-        ("threshold = 0.5", "threshold = -0.25", r"threshold must be in \(0, 1\)"),
-        ("threshold = 0.5", "threshold = 1.5", r"threshold must be in \(0, 1\)"),
-        ("threshold = 0.5", 'threshold = "half"', r"threshold must be a number"),
-        ("fx = 40.0", "fx = -40.0", r"views\[0\] \('front'\): fx and fy must be > 0"),
-        ("fy = 40.0", "fy = nan", r"views\[0\]\.fy must be a finite number"),
-        ("position = [0.0, 0.0, 3.0]", "position = [0.0, 3.0]", r"views\[0\]\.position"),
+        ("threshold = 0.5\n", "threshold = 0.5\ncolour = 1\n", r"colour: unknown key, expected"),
+        ('name = "front"', 'name = "front"\nskew = 0.0', r"views\[0\]\.skew: unknown key"),
+        ("height = 96\n", "", r"height: missing, expected an integer"),
+        ("fx = 40.0\n", "", r"views\[0\]\.fx: missing, expected a finite number"),
+        ("width = 96", "width = 0", r"width: must be a positive integer of pixels, got 0"),
+        ("width = 96", "width = 96.0", r"width: expected an integer, got 96\.0"),
+        ("crop = [0, 0, 96, 96]", "crop = [10, 0, 96, 96]", rf"views\[0\]\.crop: {FRAME}"),
+        ("crop = [0, 0, 96, 96]", "crop = [0, 0, 96, 97]", rf"views\[0\]\.crop: {FRAME}"),
+        ("crop = [0, 0, 96, 96]", "crop = [-1, 0, 96, 96]", rf"views\[0\]\.crop: {FRAME}"),
+        ("crop = [0, 0, 96, 96]", "crop = [0, 0, 96]", r"views\[0\]\.crop: expected an array of 4"),
+        ("crop = [0, 0, 96, 96]", "crop = [0.0, 0, 96, 96]", r"views\[0\]\.crop: expected an arr"),
+        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.0, -2.0], [-1.0", rf"views\[0\]\.rotation: {ROT}"),
+        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.0, 1.0], [-1.0", rf"views\[0\]\.rotation: {ROT}"),
+        ("[0.0, 0.0, -1.0], [-1.0", "[0.0, 0.1, -1.0], [-1.0", rf"views\[0\]\.rotation: {ROT}"),
+        (", [0.0, 1.0, 0.0]]", "]", r"views\[0\]\.rotation: expected an array of 3 arrays of 3"),
+        ("threshold = 0.5", "threshold = 0.0", r"threshold: must be in \(0, 1\), got 0\.0"),
+        ("threshold = 0.5", "threshold = 1.0", r"threshold: must be in \(0, 1\)"),
+        ("threshold = 0.5", "threshold = -0.25", r"threshold: must be in \(0, 1\)"),
+        ("threshold = 0.5", "threshold = 1.5", r"threshold: must be in \(0, 1\)"),
+        ("threshold = 0.5", 'threshold = "half"', r"threshold: expected a finite number, got 'h"),
+        ("fx = 40.0", "fx = -40.0", r"views\[0\]\.fx: must be > 0, got -40\.0 \(view 'front'\)"),
+        ("fy = 40.0", "fy = nan", r"views\[0\]\.fy: expected a finite number, got nan"),
+        ("position = [0.0, 0.0, 3.0]", "position = [0.0, 3.0]", r"views\[0\]\.position: expected"),
     ],
-)  # fmt: skip
+)
 def test_a_bad_calibration_is_refused_naming_the_key(tmp_path, old, new, message):
     assert old in FRONT_ONLY
     path = _write(tmp_path, FRONT_ONLY.replace(old, new, 1))
-    with pytest.raises(CalibrationError, match=message) as caught:
+    with pytest.raises(CalibrationError, match=rf"^{re.escape(str(path))}: {message}"):
         Calibration.load(path)
-    assert str(path) in str(caught.value)
 
 
 def test_a_calibration_without_views_is_refused(tmp_path):
     path = _write(tmp_path, FRONT_ONLY.split("[[views]]")[0])
-    with pytest.raises(CalibrationError, match=r"missing key 'views'"):
+    with pytest.raises(CalibrationError, match=r"views: missing, expected an array of tables"):
         Calibration.load(path)
+    with pytest.raises(CalibrationError, match=r"^calibration: views: must hold at least one"):
+        Calibration.from_dict({"width": 96, "height": 96, "views": []})
+    with pytest.raises(CalibrationError, match=r"^calibration: views: expected an array of tables"):
+        Calibration.from_dict({"width": 96, "height": 96, "views": 3})
+
+
+def test_a_view_without_a_name_is_named_by_its_place(tmp_path):
+    path = _write(tmp_path, FRONT_ONLY.replace('name = "front"\n', ""))
+    assert [view.name for view in Calibration.load(path).views] == ["view0"]
 
 
 def test_a_file_that_is_not_toml_is_refused(tmp_path):
     path = _write(tmp_path, "width = = 96\n")
-    with pytest.raises(CalibrationError, match=r"is not valid TOML"):
+    with pytest.raises(CalibrationError, match=r"camera\.toml: not valid TOML"):
         Calibration.load(path)
 
 
 def test_a_missing_calibration_file_is_refused(tmp_path):
-    with pytest.raises(CalibrationError, match=r"cannot read the calibration file .*nowhere"):
+    with pytest.raises(CalibrationError, match=r"nowhere\.toml: cannot read the calibration file"):
         Calibration.load(tmp_path / "nowhere.toml")
 
 

@@ -75,7 +75,7 @@ def existing_run(directory):
     ("args", "message"),
     [
         (lambda d: [*TINY, *existing_run(d)], "already holds a run"),
-        (lambda d: [*TINY, "--set", "saga.population=0", "--out", str(d)], "[saga] population"),
+        (lambda d: [*TINY, "--set", "saga.population=0", "--out", str(d)], "--set: saga: pop"),
         (lambda d: ["--resume", str(d)], "nothing to resume"),
         (lambda d: [*TINY, "--config", str(d / "missing.toml"), "--out", str(d)], "missing.toml"),
     ],

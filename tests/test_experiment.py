@@ -12,7 +12,14 @@ import numpy as np
 import pytest
 
 from sagabot.cli import main
-from sagabot.evolution.config import ConfigError, ExperimentConfig, load_config, to_toml
+from sagabot.evolution.config import (
+    ConfigError,
+    ExperimentConfig,
+    config_from_dict,
+    load_config,
+    parse_overrides,
+    to_toml,
+)
 from sagabot.evolution.evaluate import draw_trials, evaluate
 from sagabot.evolution.experiment import Experiment, RunError, start_states
 from tests.children import child
@@ -37,24 +44,50 @@ def test_the_shipped_configs_are_the_defaults_and_the_varying_variant():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"saga.populaton": 3}, "unknown key saga.populaton"),
-        ({"sagas.population": 3}, r"unknown table \[sagas\]"),
-        ({"saga.population": "x"}, "saga.population must be an integer"),
-        ({"trials.wall_height": "tall"}, 'trials.wall_height must be a number or "varying"'),
-        ({"fitness.normalised": 1}, "fitness.normalised must be true or false"),
-        ({"fitness.s": -1}, r"\[fitness\] s must be a positive number, got -1.0"),
-        ({"trials.wall_range": [5]}, "trials.wall_range must be an array of two numbers"),
-        ({"saga.elite": 60}, r"\[saga\] elite must be in \[0, population\)"),
-        ({"trials.wall_height": 80.0}, r"\[trials\] wall heights must lie in \[5, 40\]"),
-        ({"genotype.initial_bits": 104}, "initial_bits must be >= 112"),
-        ({"genotype.initial_bits": 150}, "must lie within saga.min_bits"),
-        ({"network.veto_threshold": -0.5}, "veto_threshold must be a number >= 0"),
-        ({"saga.token_bits": 0}, "token_bits must be an integer >= 1"),
+        ({"saga.populaton": 3}, "saga.populaton: unknown key, expected one of population, elite"),
+        ({"sagas.population": 3}, "sagas: unknown table, expected one of run, trials, saga"),
+        ({"saga.population": "x"}, "saga.population: expected an integer, got 'x'"),
+        ({"trials.wall_height": "tall"}, 'trials.wall_height: expected a finite number or "vary'),
+        ({"fitness.normalised": 1}, "fitness.normalised: expected true or false, got 1"),
+        ({"fitness.s": -1}, "fitness: s must be a positive number, got -1.0"),
+        ({"trials.wall_range": [5]}, r"trials.wall_range: expected an array of 2 finite numbers"),
+        ({"saga.elite": 60}, r"saga: elite must be in \[0, population\)"),
+        ({"trials.wall_height": 80.0}, r"trials: wall heights must lie in \[5, 40\]"),
+        ({"genotype.initial_bits": 104}, r"genotype.initial_bits: must be >= 112"),
+        ({"genotype.initial_bits": 150}, "genotype.initial_bits: must lie within saga.min_bits"),
+        ({"network.veto_threshold": -0.5}, "network: NetworkParams.veto_threshold must be a"),
+        ({"saga.token_bits": 0}, "saga: token_bits must be an integer >= 1"),
+        ({"run.populations": 0}, "run.populations: must be >= 1, got 0"),
+        ({"run": 3}, r"--set: expected table\.key, got 'run'"),
     ],
 )
 def test_bad_keys_and_values_are_named(overrides, message):
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(ConfigError, match=rf"^(--set: )?{message}"):
         load_config(None, overrides)
+
+
+def test_an_error_names_the_file_or_the_override_it_is_in(tmp_path):
+    path = tmp_path / "experiment.toml"
+    path.write_text("[saga]\npopulation = 1.5\n")
+    with pytest.raises(ConfigError, match=rf"^{path}: saga\.population: expected an integer"):
+        load_config(path)
+    path.write_text("[saga]\npopulation = 10\n")
+    with pytest.raises(ConfigError, match=r"^--set: saga\.population: expected an integer"):
+        load_config(path, {"saga.population": 1.5})
+    with pytest.raises(ConfigError, match=r"^--set: saga: elite must be in"):
+        load_config(path, {"saga.elite": 10})
+    with pytest.raises(ConfigError, match=r"^config: run\.seed: must be >= 0, got -1"):
+        config_from_dict({"run": {"seed": -1}})
+
+
+def test_set_values_are_read_as_toml_or_as_bare_words():
+    assert parse_overrides(["run.seed=3", "trials.wall_height = varying", "x.y=[1, 2]"]) == {
+        "run.seed": 3,
+        "trials.wall_height": "varying",
+        "x.y": [1, 2],
+    }
+    with pytest.raises(ConfigError, match=r"^--set: expected table\.key=value, got 'run\.seed'"):
+        parse_overrides(["run.seed"])
 
 
 def test_resolved_config_round_trips_through_toml(tmp_path):
@@ -118,6 +151,18 @@ def test_a_corrupt_or_mismatched_checkpoint_is_refused_and_left_alone(tmp_path):
     (tmp_path / "config.toml").write_text("[run]\nseed = 5\n")
     with pytest.raises(RunError, match=r"config\.toml differs"):
         Experiment(tmp_path)
+
+
+def test_a_run_whose_config_toml_has_the_older_layout_resumes(tmp_path):
+    """Before tomli-w wrote it, config.toml had its arrays on one line (examples/evolved has one):
+    the same configuration in another layout is not an edit."""
+    experiment = Experiment(tmp_path, small_config(), report=lambda line: None)
+    experiment.run(1)
+    path = tmp_path / "config.toml"
+    multi_line = "wall_range = [\n    5.0,\n    40.0,\n]"
+    assert multi_line in path.read_text()
+    path.write_text(path.read_text().replace(multi_line, "wall_range = [5.0, 40.0]"))
+    assert Experiment(tmp_path).generation == 1
 
 
 def run_files(directory):

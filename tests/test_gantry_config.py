@@ -58,65 +58,82 @@ def test_a_file_sets_the_keys_it_names_and_leaves_the_rest(tmp_path):
     assert isinstance(config.mapping.scale, float) and isinstance(config.wall_height, float)
 
 
+NUMBERS_2 = r"expected an array of 2 finite numbers"
+INTEGERS_2 = r"expected an array of 2 integers"
+ARENA = r"must hold the arena"
+
+
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"serail": {}}, r"unknown sections \['serail'\]"),
-        ({"motion": {"dt": 0.1}}, r"unknown keys \['dt'\] in \[motion\]"),
-        ({"arena": {"radius": 20.0}}, r"unknown keys \['radius'\] in \[arena\]"),
-        ({"motion": 0.1}, r"\[motion\] must be a table"),
-        ({"serial": {"baud": "fast"}}, r"serial\.baud must be an integer"),
-        ({"serial": {"baud": 115200.0}}, r"serial\.baud must be an integer"),
-        ({"serial": {"rx_buffer": True}}, r"serial\.rx_buffer must be an integer"),
-        ({"serial": {"on_alarm_at_start": 1}}, r"serial\.on_alarm_at_start must be a string"),
-        ({"mapping": {"scale": "5"}}, r"mapping\.scale must be a finite number"),
-        ({"mapping": {"scale": math.inf}}, r"mapping\.scale must be a finite number"),
-        ({"mapping": {"origin": [200.0]}}, r"mapping\.origin must be 2 numbers"),
-        ({"mapping": {"origin": 200.0}}, r"mapping\.origin must be 2 numbers"),
-        ({"travel": {"x": [0.0, "400"]}}, r"travel\.x must be a finite number"),
-        ({"mapping": {"signs": [1, 0]}}, r"mapping\.signs must be \+1 or -1"),
-        ({"mapping": {"signs": [2, 1]}}, r"mapping\.signs must be \+1 or -1"),
-        ({"mapping": {"signs": [1.0, -1.0]}}, r"mapping\.signs must be an integer"),
-        ({"mapping": {"pan_sign": 0}}, r"mapping\.pan_sign must be \+1 or -1"),
-        ({"mapping": {"pan_sign": -2}}, r"mapping\.pan_sign must be \+1 or -1"),
-        ({"mapping": {"scale": 0.0}}, r"mapping\.scale must be > 0"),
-        ({"motion": {"watchdog": 0.16}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
-        ({"motion": {"watchdog": 0.5}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
-        ({"motion": {"watchdog": 0.0}}, r"motion\.watchdog must be in \(0, 0\.15\]"),
-        ({"motion": {"control_dt": 0.0}}, r"motion\.control_dt must be > 0"),
-        ({"motion": {"jogs_per_step": 0}}, r"motion\.jogs_per_step must be >= 1"),
-        ({"motion": {"move_feed": -1.0}}, r"motion\.move_feed must be > 0"),
-        ({"serial": {"baud": 0}}, r"serial\.baud must be > 0"),
-        ({"serial": {"rx_buffer": 32}}, r"serial\.rx_buffer must be >= 64"),
-        ({"serial": {"answer_timeout": 0.0}}, r"serial\.answer_timeout must be > 0"),
-        ({"serial": {"on_alarm_at_start": "reset"}}, r"serial\.on_alarm_at_start must be one of"),
-        ({"serial": {"on_alarm_at_start": "Home"}}, r"serial\.on_alarm_at_start must be one of"),
-        ({"travel": {"y": [400.0, 0.0]}}, r"travel\.y must be \[low, high\] with low < high"),
-        ({"arena": {"wall_height": 4.9}}, r"arena\.wall_height must be in \[5, 40\]"),
-        ({"arena": {"wall_height": 40.5}}, r"arena\.wall_height must be in \[5, 40\]"),
-        ({"arena": {"wall_height": "high"}}, r"arena\.wall_height must be a finite number"),
+        ({"serail": {}}, r"serail: unknown table, expected one of serial, mapping, travel, motion"),
+        ({"motion": {"dt": 0.1}}, r"motion\.dt: unknown key, expected one of control_dt, jogs"),
+        ({"arena": {"radius": 20.0}}, r"arena\.radius: unknown key, expected one of wall_height$"),
+        ({"motion": 0.1}, r"motion: expected a table, got 0\.1"),
+        ({"arena": 15}, r"arena: expected a table, got 15"),
+        ({"serial": {"baud": "fast"}}, r"serial\.baud: expected an integer, got 'fast'"),
+        ({"serial": {"baud": 115200.0}}, r"serial\.baud: expected an integer, got 115200\.0"),
+        ({"serial": {"rx_buffer": True}}, r"serial\.rx_buffer: expected an integer, got True"),
+        ({"serial": {"on_alarm_at_start": 1}}, r"serial\.on_alarm_at_start: expected a string"),
+        ({"mapping": {"scale": "5"}}, r"mapping\.scale: expected a finite number, got '5'"),
+        ({"mapping": {"scale": math.inf}}, r"mapping\.scale: expected a finite number, got inf"),
+        ({"mapping": {"origin": [200.0]}}, rf"mapping\.origin: {NUMBERS_2}, got \[200\.0\]"),
+        ({"mapping": {"origin": 200.0}}, rf"mapping\.origin: {NUMBERS_2}, got 200\.0"),
+        ({"travel": {"x": [0.0, "400"]}}, rf"travel\.x: {NUMBERS_2}, got \[0\.0, '400'\]"),
+        ({"mapping": {"signs": [1, 0]}}, r"mapping\.signs: must be \+1 or -1, got \(1, 0\)"),
+        ({"mapping": {"signs": [2, 1]}}, r"mapping\.signs: must be \+1 or -1"),
+        ({"mapping": {"signs": [1.0, -1.0]}}, rf"mapping\.signs: {INTEGERS_2}, got \[1\.0, -1"),
+        ({"mapping": {"pan_sign": 0}}, r"mapping\.pan_sign: must be \+1 or -1"),
+        ({"mapping": {"pan_sign": -2}}, r"mapping\.pan_sign: must be \+1 or -1"),
+        ({"mapping": {"scale": 0.0}}, r"mapping\.scale: must be > 0"),
+        ({"mapping": {"pan_axis": "X"}}, r"mapping\.pan_axis: must be one of \['A', 'B', 'C'"),
+        ({"motion": {"watchdog": 0.16}}, r"motion\.watchdog: must be in \(0, 0\.15\]"),
+        ({"motion": {"watchdog": 0.5}}, r"motion\.watchdog: must be in \(0, 0\.15\]"),
+        ({"motion": {"watchdog": 0.0}}, r"motion\.watchdog: must be in \(0, 0\.15\]"),
+        ({"motion": {"control_dt": 0.0}}, r"motion\.control_dt: must be > 0"),
+        ({"motion": {"jogs_per_step": 0}}, r"motion\.jogs_per_step: must be >= 1"),
+        ({"motion": {"move_feed": -1.0}}, r"motion\.move_feed: must be > 0, got -1\.0"),
+        ({"serial": {"baud": 0}}, r"serial\.baud: must be > 0, got 0"),
+        ({"serial": {"rx_buffer": 32}}, r"serial\.rx_buffer: must be >= 64"),
+        ({"serial": {"answer_timeout": 0.0}}, r"serial\.answer_timeout: must be > 0"),
+        ({"serial": {"on_alarm_at_start": "reset"}}, r"serial\.on_alarm_at_start: must be one of"),
+        ({"serial": {"on_alarm_at_start": "Home"}}, r"serial\.on_alarm_at_start: must be one of"),
+        ({"travel": {"y": [400.0, 0.0]}}, r"travel\.y: must be \[low, high\] with low < high"),
+        ({"arena": {"wall_height": 4.9}}, r"arena\.wall_height: must be in \[5, 40\], got 4\.9"),
+        ({"arena": {"wall_height": 40.5}}, r"arena\.wall_height: must be in \[5, 40\]"),
+        ({"arena": {"wall_height": "high"}}, r"arena\.wall_height: expected a finite number"),
         # The arena (robot centres within 18 units = 90 mm of the origin) must fit the travel.
-        ({"mapping": {"origin": [89.0, 200.0]}}, r"the arena \(centre x = 89 mm.*travel\.x"),
-        ({"mapping": {"origin": [311.0, 200.0]}}, r"the arena \(centre x = 311 mm.*travel\.x"),
-        ({"mapping": {"origin": [200.0, 50.0]}}, r"travel\.y = \[0, 400\]"),
-        ({"mapping": {"scale": 12.0}}, r"must lie within travel\.x"),
-        ({"travel": {"x": [150.0, 400.0]}}, r"must lie within travel\.x = \[150, 400\]"),
+        ({"mapping": {"origin": [89.0, 200.0]}}, rf"travel\.x: {ARENA} \(mapping\.origin x = 89 "),
+        ({"mapping": {"origin": [311.0, 200.0]}}, rf"travel\.x: {ARENA} \(mapping\.origin x = 311"),
+        ({"mapping": {"origin": [200.0, 50.0]}}, rf"travel\.y: {ARENA}.*got \[0, 400\]"),
+        ({"mapping": {"scale": 12.0}}, rf"travel\.x: {ARENA}"),
+        ({"travel": {"x": [150.0, 400.0]}}, rf"travel\.x: {ARENA}.*got \[150, 400\]"),
     ],
 )
 def test_a_wrong_value_is_refused_naming_the_key(data, message):
-    with pytest.raises(GantryConfigError, match=message):
+    with pytest.raises(GantryConfigError, match=rf"^gantry config: {message}") as caught:
         GantryConfig.from_dict(data)
+    assert caught.value.source == "gantry config"
+
+
+def test_every_value_out_of_range_is_named():
+    with pytest.raises(GantryConfigError) as caught:
+        GantryConfig.from_dict({"serial": {"baud": 0, "rx_buffer": 32}})
+    assert str(caught.value) == (
+        "gantry config: serial.baud: must be > 0, got 0; "
+        "serial.rx_buffer: must be >= 64 bytes, got 32"
+    )
 
 
 def test_a_refusal_from_a_file_names_the_file(tmp_path):
     path = tmp_path / "gantry.toml"
     path.write_text("[motion]\nwatchdog = 0.25\n")
-    with pytest.raises(GantryConfigError, match=rf"{path.name}: motion\.watchdog"):
+    with pytest.raises(GantryConfigError, match=rf"{path.name}: motion\.watchdog: must be in"):
         GantryConfig.load(path)
     path.write_text("[motion\nwatchdog = 0.1\n")
-    with pytest.raises(GantryConfigError, match=r"is not valid TOML"):
+    with pytest.raises(GantryConfigError, match=rf"{path.name}: not valid TOML"):
         GantryConfig.load(path)
-    with pytest.raises(GantryConfigError, match=r"cannot read the gantry config .*absent"):
+    with pytest.raises(GantryConfigError, match=r"absent\.toml: cannot read the gantry config"):
         GantryConfig.load(tmp_path / "absent.toml")
 
 
@@ -137,10 +154,26 @@ def test_values_at_the_edge_of_what_is_allowed_are_accepted(data):
 
 
 def test_configs_are_checked_when_made_in_code_too():
-    with pytest.raises(GantryConfigError, match=r"mapping\.signs"):
+    with pytest.raises(GantryConfigError, match=r"^mapping\.signs: must be \+1 or -1"):
         GantryConfig(mapping=MappingParams(signs=(1, 3)))
-    with pytest.raises(GantryConfigError, match=r"travel\.x"):
+    with pytest.raises(GantryConfigError, match=r"^travel\.x: must hold the arena"):
         GantryConfig(travel=TravelParams(x=(0.0, 200.0)))
+
+
+def test_a_configuration_survives_a_save_and_load(tmp_path):
+    for config in (
+        GantryConfig(),
+        GantryConfig.load(REPO_CONFIG),
+        GantryConfig(
+            serial=SerialParams(rx_buffer=1024, on_alarm_at_start="home"),
+            mapping=MappingParams(scale=4.0, origin=(150.0, 250.5), signs=(-1, 1), pan_axis="Z"),
+            motion=MotionParams(jogs_per_step=2, watchdog=0.1),
+            wall_height=22.5,
+        ),
+    ):
+        path = config.save(tmp_path / "gantry.toml")
+        assert GantryConfig.load(path) == config
+        assert GantryConfig.from_dict(config.to_dict()) == config
 
 
 # --- the mapping -------------------------------------------------------------------------------

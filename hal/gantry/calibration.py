@@ -33,7 +33,6 @@ of at most the robot's radius, which shrinks with the distance to what is seen).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 from pathlib import Path
@@ -41,8 +40,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sagabot.files.atomic import write_text
-from sagabot.files.config import load_toml
+from sagabot.files.config import (
+    ConfigError,
+    from_table,
+    hook,
+    is_int,
+    load_file,
+    save_file,
+    to_table,
+    toml_text,
+)
 from sagabot.model import eyes
 from sagabot.model.camera import (
     EYE_CAMERAS,
@@ -63,6 +70,10 @@ RIG_FOV = math.radians(100.0)
 RIG_TILE = 96
 _SCENE = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC
 _ROTATION_TOLERANCE = 1e-6
+#: The first line of a calibration file written by :meth:`Calibration.save`.
+FILE_HEADER = "# sagabot camera calibration (format: hal/gantry/calibration.py)\n"
+#: Where errors in a calibration that comes from no file say it came from.
+SOURCE = "calibration"
 
 __all__ = [
     "Calibration",
@@ -75,7 +86,7 @@ __all__ = [
 ]
 
 
-class CalibrationError(ValueError):
+class CalibrationError(ConfigError):
     """A calibration file or value is not what the camera needs; the message says which key."""
 
 
@@ -106,9 +117,60 @@ class View:
         u, v = pixels[..., 0], pixels[..., 1]
         with np.errstate(invalid="ignore"):
             return (
-                (u >= x0 + margin) & (u <= x0 + w - margin) & (v >= y0 + margin)
+                (u >= x0 + margin)
+                & (u <= x0 + w - margin)
+                & (v >= y0 + margin)
                 & (v <= y0 + h - margin)
-            )  # fmt: skip
+            )
+
+
+_Row = tuple[float, float, float]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _ViewTable:
+    """One ``[[views]]`` table of a calibration file: a :class:`View` as the file holds it."""
+
+    name: str = ""
+    """Left out: ``view{k}``, k its place among the views."""
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    crop: tuple[int, int, int, int]
+    position: _Row
+    rotation: tuple[_Row, _Row, _Row]
+
+    def view(self, k: int) -> View:
+        return View(
+            name=self.name or f"view{k}",
+            intrinsics=Intrinsics(self.fx, self.fy, self.cx, self.cy, self.crop[2], self.crop[3]),
+            crop=self.crop,
+            position=np.array(self.position),
+            rotation=np.array(self.rotation),
+        )
+
+    @classmethod
+    def of(cls, view: View) -> _ViewTable:
+        i = view.intrinsics
+        return cls(
+            name=str(view.name),
+            fx=float(i.fx),
+            fy=float(i.fy),
+            cx=float(i.cx),
+            cy=float(i.cy),
+            crop=tuple(int(v) for v in view.crop),
+            position=tuple(float(v) for v in view.position),
+            rotation=tuple(tuple(float(v) for v in row) for row in view.rotation),
+        )
+
+
+def _views_from_tables(tables: tuple[_ViewTable, ...]) -> tuple[View, ...]:
+    return tuple(table.view(k) for k, table in enumerate(tables))
+
+
+def _views_to_tables(views: tuple[View, ...]) -> tuple[_ViewTable, ...]:
+    return tuple(_ViewTable.of(view) for view in views)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,34 +179,54 @@ class Calibration:
 
     width: int
     height: int
-    views: tuple[View, ...]
+    views: tuple[View, ...] = dataclasses.field(
+        metadata=hook(
+            file_type=tuple[_ViewTable, ...], read=_views_from_tables, write=_views_to_tables
+        )
+    )
     threshold: float = WHITE_THRESHOLD
 
     def __post_init__(self) -> None:
-        if not self.views:
-            raise CalibrationError("a calibration needs at least one view ([[views]])")
         for key, value in (("width", self.width), ("height", self.height)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise CalibrationError(f"{key} must be a positive integer of pixels, got {value!r}")
+            if not is_int(value) or value < 1:
+                raise CalibrationError(
+                    f"must be a positive integer of pixels, got {value!r}", where=key
+                )
+        if not self.views:
+            raise CalibrationError(
+                "must hold at least one view ([[views]]), got none", where="views"
+            )
         if not 0.0 < self.threshold < 1.0:
-            raise CalibrationError(f"threshold must be in (0, 1), got {self.threshold!r}")
+            raise CalibrationError(f"must be in (0, 1), got {self.threshold!r}", where="threshold")
         for k, view in enumerate(self.views):
-            where = f"views[{k}] ({view.name!r})"
+            where = f"views[{k}]"
             x0, y0, w, h = view.crop
             if x0 < 0 or y0 < 0 or w < 2 or h < 2 or x0 + w > self.width or y0 + h > self.height:
                 raise CalibrationError(
-                    f"{where}.crop = {list(view.crop)} must lie inside the "
-                    f"{self.width} x {self.height} frame, at least 2 x 2 pixels"
+                    f"must lie inside the {self.width} x {self.height} frame and be at least 2 x 2 "
+                    f"pixels, got {list(view.crop)} (view {view.name!r})",
+                    where=f"{where}.crop",
                 )
             i = view.intrinsics
-            if not (i.fx > 0 and i.fy > 0 and math.isfinite(i.cx) and math.isfinite(i.cy)):
-                raise CalibrationError(f"{where}: fx and fy must be > 0 and cx, cy finite")
+            for key, value, good in (
+                ("fx", i.fx, i.fx > 0),
+                ("fy", i.fy, i.fy > 0),
+                ("cx", i.cx, math.isfinite(i.cx)),
+                ("cy", i.cy, math.isfinite(i.cy)),
+            ):
+                if not good:
+                    problem = "must be > 0" if key in ("fx", "fy") else "must be finite"
+                    raise CalibrationError(
+                        f"{problem}, got {value!r} (view {view.name!r})", where=f"{where}.{key}"
+                    )
             r = view.rotation
             if r.shape != (3, 3) or not (
                 np.allclose(r.T @ r, np.eye(3), atol=_ROTATION_TOLERANCE) and np.linalg.det(r) > 0
             ):
                 raise CalibrationError(
-                    f"{where}.rotation must be a 3 x 3 rotation matrix (orthonormal, det +1)"
+                    f"must be a 3 x 3 rotation matrix (orthonormal, det +1), got {r.tolist()} "
+                    f"(view {view.name!r})",
+                    where=f"{where}.rotation",
                 )
 
     @classmethod
@@ -172,53 +254,24 @@ class Calibration:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
         """Read a calibration file (format in the module docstring)."""
-        return load_toml(path, cls.from_dict, CalibrationError, "calibration file")
+        return load_file(cls, path, error=CalibrationError, what="calibration file")
 
     @classmethod
-    def from_dict(cls, data: dict) -> Calibration:
-        known = {"width", "height", "threshold", "views"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise CalibrationError(f"unknown keys {unknown}; expected {sorted(known)}")
-        for key in ("width", "height", "views"):
-            if key not in data:
-                raise CalibrationError(f"missing key {key!r}")
-        if not isinstance(data["views"], list):
-            raise CalibrationError("views must be an array of tables ([[views]])")
-        views = tuple(_view(k, v) for k, v in enumerate(data["views"]))
-        threshold = data.get("threshold", WHITE_THRESHOLD)
-        if not isinstance(threshold, int | float) or isinstance(threshold, bool):
-            raise CalibrationError(f"threshold must be a number, got {threshold!r}")
-        return cls(data["width"], data["height"], views, float(threshold))
+    def from_dict(cls, data: dict, *, source: str = SOURCE) -> Calibration:
+        """Check and build a calibration from parsed TOML (errors name ``source``)."""
+        return from_table(cls, data, source=source, error=CalibrationError)
+
+    def to_dict(self) -> dict:
+        """Plain data of the file, every key written out; :meth:`from_dict` reads it back."""
+        return to_table(self)
 
     def to_toml(self) -> str:
-        lines = [
-            "# sagabot camera calibration (format: hal/gantry/calibration.py)",
-            f"width = {self.width}",
-            f"height = {self.height}",
-            f"threshold = {float(self.threshold)!r}",
-        ]
-        for view in self.views:
-            i = view.intrinsics
-            rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]"
-                             for row in view.rotation)  # fmt: skip
-            lines += [
-                "",
-                "[[views]]",
-                f"name = {json.dumps(str(view.name))}",  # a JSON string is a TOML basic string
-                f"fx = {float(i.fx)!r}",
-                f"fy = {float(i.fy)!r}",
-                f"cx = {float(i.cx)!r}",
-                f"cy = {float(i.cy)!r}",
-                f"crop = {[int(v) for v in view.crop]}",
-                f"position = {[float(v) for v in view.position]}",
-                f"rotation = [{rows}]",
-            ]
-        return "\n".join(lines) + "\n"
+        """The calibration file's text."""
+        return toml_text(self, header=FILE_HEADER)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the calibration file atomically."""
-        return write_text(path, self.to_toml())
+        return save_file(self, path, header=FILE_HEADER)
 
     def eye_pixels(
         self,
@@ -300,43 +353,6 @@ def photo_from_frame(
     return photo_from_samples(sample_pixels(frame, pixels), threshold)
 
 
-def _number(where: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise CalibrationError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _view(k: int, data: object) -> View:
-    if not isinstance(data, dict):
-        raise CalibrationError(f"views[{k}] must be a table, got {data!r}")
-    known = {"name", "fx", "fy", "cx", "cy", "crop", "position", "rotation"}
-    unknown = sorted(set(data) - known)
-    missing = sorted(known - set(data) - {"name"})
-    if unknown or missing:
-        raise CalibrationError(
-            f"views[{k}]: unknown keys {unknown}, missing keys {missing}; expected {sorted(known)}"
-        )
-    crop = data["crop"]
-    if not (isinstance(crop, list) and len(crop) == 4 and all(
-            isinstance(v, int) and not isinstance(v, bool) for v in crop)):  # fmt: skip
-        raise CalibrationError(f"views[{k}].crop must be 4 integers [x0, y0, w, h], got {crop!r}")
-    position = data["position"]
-    if not (isinstance(position, list) and len(position) == 3):
-        raise CalibrationError(f"views[{k}].position must be 3 numbers, got {position!r}")
-    rotation = data["rotation"]
-    if not (isinstance(rotation, list) and len(rotation) == 3 and all(
-            isinstance(row, list) and len(row) == 3 for row in rotation)):  # fmt: skip
-        raise CalibrationError(f"views[{k}].rotation must be 3 rows of 3 numbers")
-    fx, fy, cx, cy = (_number(f"views[{k}].{key}", data[key]) for key in ("fx", "fy", "cx", "cy"))
-    return View(
-        name=str(data.get("name", f"view{k}")),
-        intrinsics=Intrinsics(fx, fy, cx, cy, crop[2], crop[3]),
-        crop=tuple(crop),
-        position=np.array([_number(f"views[{k}].position", v) for v in position]),
-        rotation=np.array([[_number(f"views[{k}].rotation", v) for v in row] for row in rotation]),
-    )
-
-
 class HeadCamera:
     """Renders the head camera's frame in the MJCF arena from a head pose (the emulator's
     camera). MuJoCo renders square pixels about the crop's centre, so every view must have
@@ -402,8 +418,11 @@ class HeadCamera:
         x, y, heading = (float(v) for v in pose)
         d.qpos[self._root : self._root + 3] = (x * s, y * s, 0.0)
         d.qpos[self._root + 3 : self._root + 7] = (
-            math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2)
-        )  # fmt: skip
+            math.cos(heading / 2),
+            0.0,
+            0.0,
+            math.sin(heading / 2),
+        )
         frame = np.zeros((self.calibration.height, self.calibration.width, 3), dtype=np.uint8)
         quat = np.empty(4)
         scene = self._renderer.scene

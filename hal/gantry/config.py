@@ -12,13 +12,13 @@ third machine coordinate of a target.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
+from pathlib import Path
 
 import numpy as np
 
-from sagabot.files.config import load_toml
-from sagabot.hal.gantry.protocol import MACHINE_AXES, PAN_AXES
+from sagabot.files.config import ConfigError, from_table, hook, load_file, save_file, to_table
+from sagabot.hal.gantry.protocol import BAUD, MACHINE_AXES, PAN_AXES, RX_BUFFER_GRBL
 from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
@@ -31,20 +31,27 @@ WATCHDOG_LIMIT = 0.2
 STOPPING_MARGIN = 0.05
 #: Tolerance of the soft-limit checks on targets rounded to the 0.001 mm GRBL is sent.
 LIMIT_SLACK_MM = 0.002
+#: The smallest receive buffer we accept, bytes (GRBL's is 128).
+MIN_RX_BUFFER = 64
+#: Seconds to wait for the answer to a line, and for the banner at connect (the defaults).
+ANSWER_TIMEOUT = 1.0
+BANNER_TIMEOUT = 3.0
+#: Where errors in a configuration that comes from no file say it came from.
+SOURCE = "gantry config"
 
 
-class GantryConfigError(ValueError):
+class GantryConfigError(ConfigError):
     """A gantry configuration value is missing or wrong; the message names the key."""
 
 
 @dataclasses.dataclass(frozen=True)
 class SerialParams:
-    baud: int = 115200
-    rx_buffer: int = 128
+    baud: int = BAUD
+    rx_buffer: int = RX_BUFFER_GRBL
     """The device's receive buffer, bytes (128 on GRBL, 1024 on grblHAL)."""
-    answer_timeout: float = 1.0
+    answer_timeout: float = ANSWER_TIMEOUT
     """Seconds to wait for the ok or error:N of a line, or for a status report."""
-    banner_timeout: float = 3.0
+    banner_timeout: float = BANNER_TIMEOUT
     """Seconds to wait for the banner after the soft reset at connect."""
     on_alarm_at_start: str = "refuse"
     """If the device is in Alarm at connect: "refuse" (raise, the operator decides), "unlock"
@@ -144,8 +151,9 @@ class GantryConfig:
     mapping: MappingParams = MappingParams()
     travel: TravelParams = TravelParams()
     motion: MotionParams = MotionParams()
-    wall_height: float = WALL_HEIGHT
-    """The physical arena's wall height, arena units (the gantry cannot change it)."""
+    wall_height: float = dataclasses.field(default=WALL_HEIGHT, metadata=hook(table="arena"))
+    """The physical arena's wall height, arena units (the gantry cannot change it): the file's
+    ``[arena] wall_height``."""
 
     def __post_init__(self) -> None:
         _check(self)
@@ -159,116 +167,83 @@ class GantryConfig:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GantryConfig:
         """Read a gantry configuration file; missing keys take the defaults."""
-        return load_toml(path, cls.from_dict, GantryConfigError, "gantry config")
+        return load_file(cls, path, error=GantryConfigError, what="gantry config")
 
     @classmethod
-    def from_dict(cls, data: dict) -> GantryConfig:
-        sections = {
-            "serial": SerialParams,
-            "mapping": MappingParams,
-            "travel": TravelParams,
-            "motion": MotionParams,
-            "arena": None,
-        }
-        unknown = sorted(set(data) - set(sections))
-        if unknown:
-            raise GantryConfigError(f"unknown sections {unknown}; expected {sorted(sections)}")
-        parts = {}
-        for name, kind in sections.items():
-            table = data.get(name, {})
-            if not isinstance(table, dict):
-                raise GantryConfigError(f"[{name}] must be a table")
-            if kind is None:
-                extra = sorted(set(table) - {"wall_height"})
-                if extra:
-                    raise GantryConfigError(
-                        f"unknown keys {extra} in [arena]; expected wall_height"
-                    )
-                if "wall_height" in table:
-                    parts["wall_height"] = _value("arena.wall_height", table["wall_height"], 1.0)
-                continue
-            defaults = kind()
-            fields = {f.name: f for f in dataclasses.fields(kind)}
-            extra = sorted(set(table) - set(fields))
-            if extra:
-                raise GantryConfigError(
-                    f"unknown keys {extra} in [{name}]; expected {sorted(fields)}"
-                )
-            values = {
-                key: _value(f"{name}.{key}", value, getattr(defaults, key))
-                for key, value in table.items()
-            }
-            parts[name] = kind(**values)
-        return cls(**parts)
+    def from_dict(cls, data: dict, *, source: str = SOURCE) -> GantryConfig:
+        """Check and build a configuration from parsed TOML tables (errors name ``source``)."""
+        return from_table(cls, data, source=source, error=GantryConfigError)
 
+    def to_dict(self) -> dict:
+        """Plain nested data of the file's tables, every key written out."""
+        return to_table(self)
 
-def _value(where: str, value: object, default: object) -> object:
-    """``value`` checked against the type of ``default``: numbers, ints, strings, pairs."""
-    if isinstance(default, tuple):
-        if not (isinstance(value, list) and len(value) == len(default)):
-            raise GantryConfigError(f"{where} must be {len(default)} numbers, got {value!r}")
-        return tuple(_value(where, v, d) for v, d in zip(value, default, strict=True))
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise GantryConfigError(f"{where} must be a string, got {value!r}")
-        return value
-    if isinstance(default, int) and not isinstance(default, bool):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise GantryConfigError(f"{where} must be an integer, got {value!r}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise GantryConfigError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the configuration file atomically, every key written out."""
+        return save_file(self, path)
 
 
 def _check(c: GantryConfig) -> None:
+    """GantryConfigError naming every value out of range (the first one's key as ``where``)."""
     s, m, t, mo = c.serial, c.mapping, c.travel, c.motion
-    problems = []
+    problems: list[tuple[str, str]] = []  # (key, what is wrong)
     if s.baud <= 0:
-        problems.append(f"serial.baud must be > 0, got {s.baud}")
-    if s.rx_buffer < 64:
-        problems.append(f"serial.rx_buffer must be >= 64 bytes, got {s.rx_buffer}")
+        problems.append(("serial.baud", f"must be > 0, got {s.baud}"))
+    if s.rx_buffer < MIN_RX_BUFFER:
+        problems.append(
+            ("serial.rx_buffer", f"must be >= {MIN_RX_BUFFER} bytes, got {s.rx_buffer}")
+        )
     for key in ("answer_timeout", "banner_timeout"):
         if getattr(s, key) <= 0:
-            problems.append(f"serial.{key} must be > 0 seconds, got {getattr(s, key)}")
+            problems.append((f"serial.{key}", f"must be > 0 seconds, got {getattr(s, key)}"))
     if s.on_alarm_at_start not in STARTUP_ACTIONS:
         problems.append(
-            f"serial.on_alarm_at_start must be one of {list(STARTUP_ACTIONS)}, got "
-            f"{s.on_alarm_at_start!r}"
+            (
+                "serial.on_alarm_at_start",
+                f"must be one of {list(STARTUP_ACTIONS)}, got {s.on_alarm_at_start!r}",
+            )
         )
     if m.pan_axis not in PAN_AXES:
-        problems.append(f"mapping.pan_axis must be one of {list(PAN_AXES)}, got {m.pan_axis!r}")
+        problems.append(
+            ("mapping.pan_axis", f"must be one of {list(PAN_AXES)}, got {m.pan_axis!r}")
+        )
     if m.scale <= 0:
-        problems.append(f"mapping.scale must be > 0 mm per arena unit, got {m.scale}")
+        problems.append(("mapping.scale", f"must be > 0 mm per arena unit, got {m.scale}"))
     for key, values in (("signs", m.signs), ("pan_sign", (m.pan_sign,))):
         if any(v not in (1, -1) for v in values):
-            problems.append(f"mapping.{key} must be +1 or -1, got {values}")
+            problems.append((f"mapping.{key}", f"must be +1 or -1, got {values}"))
     for axis in ("x", "y", "a"):
         low, high = getattr(t, axis)
         if not low < high:
-            problems.append(f"travel.{axis} must be [low, high] with low < high, got {[low, high]}")
+            problems.append(
+                (f"travel.{axis}", f"must be [low, high] with low < high, got {[low, high]}")
+            )
     if mo.control_dt <= 0:
-        problems.append(f"motion.control_dt must be > 0 seconds, got {mo.control_dt}")
+        problems.append(("motion.control_dt", f"must be > 0 seconds, got {mo.control_dt}"))
     if mo.jogs_per_step < 1:
-        problems.append(f"motion.jogs_per_step must be >= 1, got {mo.jogs_per_step}")
+        problems.append(("motion.jogs_per_step", f"must be >= 1, got {mo.jogs_per_step}"))
     if not 0 < mo.watchdog <= WATCHDOG_LIMIT - STOPPING_MARGIN:
         problems.append(
-            f"motion.watchdog must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so "
-            f"that motion stops within {WATCHDOG_LIMIT:g} s of the last step's jogs, got "
-            f"{mo.watchdog}"
+            (
+                "motion.watchdog",
+                f"must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so that motion "
+                f"stops within {WATCHDOG_LIMIT:g} s of the last step's jogs, got {mo.watchdog}",
+            )
         )
     if not 0 <= mo.queue_ahead < mo.control_dt:
         problems.append(
-            f"motion.queue_ahead must be in [0, control_dt = {mo.control_dt:g}) seconds, got "
-            f"{mo.queue_ahead}"
+            (
+                "motion.queue_ahead",
+                f"must be in [0, control_dt = {mo.control_dt:g}) seconds, got {mo.queue_ahead}",
+            )
         )
     for key in ("move_feed", "pan_feed"):
         if getattr(mo, key) <= 0:
-            problems.append(f"motion.{key} must be > 0, got {getattr(mo, key)}")
-    if not WALL_HEIGHT_RANGE[0] <= c.wall_height <= WALL_HEIGHT_RANGE[1]:
+            problems.append((f"motion.{key}", f"must be > 0, got {getattr(mo, key)}"))
+    low, high = WALL_HEIGHT_RANGE
+    if not low <= c.wall_height <= high:
         problems.append(
-            f"arena.wall_height must be in [{WALL_HEIGHT_RANGE[0]:g}, {WALL_HEIGHT_RANGE[1]:g}], "
-            f"got {c.wall_height}"
+            ("arena.wall_height", f"must be in [{low:g}, {high:g}], got {c.wall_height}")
         )
     if not problems:
         # The whole arena must lie within travel, or keeping the robot in it would not keep the
@@ -278,9 +253,13 @@ def _check(c: GantryConfig) -> None:
             low, high = getattr(t, axis)
             if centre - reach < low or centre + reach > high:
                 problems.append(
-                    f"the arena (centre {axis} = {centre:g} mm, robot centres within "
-                    f"{MAX_CENTRE_DISTANCE:g} units = {reach:g} mm) must lie within travel.{axis} "
-                    f"= [{low:g}, {high:g}]"
+                    (
+                        f"travel.{axis}",
+                        f"must hold the arena (mapping.origin {axis} = {centre:g} mm, robot "
+                        f"centres within {MAX_CENTRE_DISTANCE:g} units = {reach:g} mm), got "
+                        f"[{low:g}, {high:g}]",
+                    )
                 )
     if problems:
-        raise GantryConfigError("; ".join(problems))
+        (where, first), *rest = problems
+        raise GantryConfigError("; ".join([first] + [f"{k}: {p}" for k, p in rest]), where=where)
