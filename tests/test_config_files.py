@@ -22,8 +22,7 @@ from sagabot.evolution.config import (
     load_config,
     to_toml,
 )
-from sagabot.evolution.evaluate import TrialParams
-from sagabot.evolution.task import FitnessParams
+from sagabot.evolution.task import FitnessParams, TrialParams
 from sagabot.files.config import from_table, hook, load_file, save_file, to_table
 from sagabot.hal.gantry.calibration import Calibration, CalibrationError, view_rotation
 from sagabot.hal.gantry.config import GantryConfig, GantryConfigError, MappingParams
