@@ -11,6 +11,7 @@ from sagabot.hal.emulator import machine as machine_module
 from sagabot.hal.emulator.machine import MachineSettings
 from sagabot.hal.emulator.pty import GrblEmulator
 from sagabot.hal.gantry.protocol import (
+    BAUD,
     CYCLE_START,
     FEED_HOLD,
     JOG_CANCEL,
@@ -24,7 +25,7 @@ from sagabot.hal.gantry.protocol import (
 @pytest.fixture
 def device():
     with GrblEmulator() as emulator:
-        link = serial.Serial(emulator.port, 115200, timeout=2)
+        link = serial.Serial(emulator.port, BAUD, timeout=2)
         # Opening a port does not reset the device: a client resets it to know its state.
         link.write(SOFT_RESET)
         assert classify(read_line(link)).kind == "banner"
@@ -86,7 +87,7 @@ def test_a_move_beyond_travel_is_a_critical_alarm_2_until_a_soft_reset():
     """GRBL 1.1h answers nothing after a soft-limit alarm, not even ?, until 0x18; then it
     stays locked: a jog is error:8 (the state is checked first) until $X."""
     with GrblEmulator(MachineSettings(alarm_delay=0.05)) as emulator:
-        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link = serial.Serial(emulator.port, BAUD, timeout=1)
         try:
             link.write(b"G0 X900\n")
             assert [read_line(link), read_line(link)] == ["ALARM:2", "[MSG:Reset to continue]"]
@@ -139,7 +140,7 @@ def test_the_received_line_and_real_time_byte_logs_keep_only_the_newest(monkeypa
     """A long-running emulator's logs are bounded by LOG_LENGTH (made small here)."""
     monkeypatch.setattr(machine_module, "LOG_LENGTH", 3)
     with GrblEmulator() as emulator:
-        link = serial.Serial(emulator.port, 115200, timeout=2)
+        link = serial.Serial(emulator.port, BAUD, timeout=2)
         try:
             for line in ("G90", "G91", "G21", "G94", "G17"):
                 ask(link, line)
@@ -158,7 +159,7 @@ def test_the_received_line_and_real_time_byte_logs_keep_only_the_newest(monkeypa
 
 def test_a_three_axis_machine_is_classic_grbl_1_1h_over_the_pty():
     with GrblEmulator(MachineSettings(axes="XYZ")) as emulator:
-        link = serial.Serial(emulator.port, 115200, timeout=2)
+        link = serial.Serial(emulator.port, BAUD, timeout=2)
         try:
             link.write(SOFT_RESET)
             assert read_line(link) == "Grbl 1.1h ['$' for help]"

@@ -20,6 +20,7 @@ from sagabot.hal.gantry.config import SerialParams
 from sagabot.hal.gantry.framegrab import FrameGrabber
 from sagabot.hal.gantry.protocol import (
     ALARMS,
+    BAUD,
     ERRORS,
     JOG_CANCEL,
     SOFT_RESET,
@@ -89,7 +90,7 @@ def test_a_device_in_alarm_is_unlocked_or_homed_only_as_configured(action, comma
 def test_a_lost_position_is_never_just_unlocked():
     """Reset while moving (ALARM:3) loses the position: unlocking is not enough, homing is."""
     with emulated_gantry() as (emulator, camera):
-        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link = serial.Serial(emulator.port, BAUD, timeout=1)
         link.write(b"$J=G91 X100 F1000\n")
         time.sleep(0.2)
         link.close()
@@ -103,7 +104,7 @@ def test_a_reconnect_after_an_earlier_alarm_3_needs_homing_or_an_explicit_unlock
     cause after a reset, so the next connection sees only a lock of unknown cause: refused as
     needing homing by default, unlocked only when asked, with a warning."""
     with emulated_gantry() as (emulator, camera):
-        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link = serial.Serial(emulator.port, BAUD, timeout=1)
         link.write(b"$J=G91 X100 F1000\n")
         time.sleep(0.2)
         link.write(SOFT_RESET)  # the earlier session's reset: ALARM:3

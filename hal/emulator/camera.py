@@ -15,13 +15,22 @@ import time
 
 import numpy as np
 
-from sagabot.hal.emulator.mjpeg import MjpegServer
+from sagabot.hal.emulator.mjpeg import DEFAULT_FPS, MjpegServer
 from sagabot.hal.emulator.pty import GrblEmulator
 from sagabot.hal.gantry.calibration import Calibration, HeadCamera
 from sagabot.hal.gantry.config import GantryConfig
 from sagabot.model.params import WorldParams
 
-DEFAULT_FPS = 30.0
+#: How often a wait on the render thread (for a frame, or for a frame to render) looks for a
+#: stop or a failed renderer, seconds.
+_RENDER_POLL = 0.1
+#: How often the fault monitor looks at the run's time, seconds: a freeze or death due comes at
+#: most this late.
+_FAULT_POLL = 0.01
+#: Seconds close() waits for the fault monitor (it wakes every _FAULT_POLL) and for the renderer
+#: (a frame under way, then its GL context freed).
+_MONITOR_JOIN = 1.0
+_RENDERER_JOIN = 2.0
 
 
 class EmulatedCamera:
@@ -89,7 +98,7 @@ class EmulatedCamera:
             while self._done < wanted:
                 if self._stop.is_set() or self._render_error is not None:
                     raise RuntimeError(f"the camera's renderer stopped: {self._render_error}")
-                self._render.wait(0.1)
+                self._render.wait(_RENDER_POLL)
             return self._image
 
     def _render_loop(self) -> None:
@@ -104,7 +113,7 @@ class EmulatedCamera:
             while not self._stop.is_set():
                 with self._render:
                     while self._done >= self._wanted and not self._stop.is_set():
-                        self._render.wait(0.1)
+                        self._render.wait(_RENDER_POLL)
                     if self._stop.is_set():
                         return
                     wanted = self._wanted
@@ -117,7 +126,7 @@ class EmulatedCamera:
 
     def _watch(self) -> None:
         frozen = dead = False
-        while not self._stop.wait(0.01):
+        while not self._stop.wait(_FAULT_POLL):
             started = self.emulator.run_started
             if started is None:
                 continue
@@ -138,8 +147,8 @@ class EmulatedCamera:
     def close(self) -> None:
         self.server.close()
         self._stop.set()
-        self._monitor.join(timeout=1.0)
-        self._renderer.join(timeout=2.0)
+        self._monitor.join(timeout=_MONITOR_JOIN)
+        self._renderer.join(timeout=_RENDERER_JOIN)
 
     def __enter__(self) -> EmulatedCamera:
         return self

@@ -31,7 +31,10 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
+#: Frames produced per second by default: the emulated gantry's camera's rate (camera.py, sagabot
+#: emulate-gantry --fps).
 DEFAULT_FPS = 30.0
+#: JPEG quality of the frames served, 1 to 100, by default.
 DEFAULT_QUALITY = 90
 BOUNDARY = "sagabotframe"
 STREAM_PATH = "/stream.mjpg"

@@ -24,6 +24,8 @@ from sagabot.hal.emulator.machine import Faults, GrblMachine, MachineSettings
 #: The longest the thread sleeps between advancing the machine, seconds: what waits on motion
 #: (an answer held back by a full planner, the end of a jog cancel) comes at most this late.
 TICK = 0.005
+#: Seconds close() waits for the thread to end (it wakes every TICK).
+_JOIN_TIMEOUT = 2.0
 
 
 class GrblEmulator:
@@ -73,7 +75,7 @@ class GrblEmulator:
     def close(self) -> None:
         """Stop the device and close the terminal; RuntimeError if its thread had failed."""
         self._running = False
-        self._thread.join(timeout=2)
+        self._thread.join(timeout=_JOIN_TIMEOUT)
         self._close_fds()
         if self._error is not None:
             raise RuntimeError(f"the GRBL emulator's thread failed: {self._error!r}") from (

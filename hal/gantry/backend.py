@@ -83,6 +83,18 @@ PAN_UNWIND = 4 * math.pi
 _POLL_LEAD = 0.02
 #: Seconds between checks for a device fault while waiting for a camera frame.
 _FRAME_SLICE = 0.05
+#: The shortest frame wait, seconds: the last slice of camera_timeout still asks the grabber.
+_MIN_FRAME_WAIT = 1e-3
+#: Seconds connect waits at least for the camera's first frame: a grabber given to the backend
+#: may still be opening its source (as long as the frame grabber's own open timeout).
+FIRST_FRAME_TIMEOUT = 3.0
+#: A reset move may take twice its time at the feeds and this many seconds more (acceleration,
+#: a machine slower than its settings) before HalTimeout.
+MOVE_SLACK = 2.0
+#: Seconds between status polls while a reset move runs to its start pose.
+_MOVE_POLL = 0.02
+#: Seconds close() waits for the watchdog's thread to end (it wakes every _POLL).
+_JOIN_TIMEOUT = 1.0
 
 
 class GantryBackend(Backend):
@@ -304,7 +316,7 @@ class GantryBackend(Backend):
         else:
             self._grabber = FrameGrabber(camera, read_timeout=self.camera_timeout)
             self._owns_grabber = True
-        frame = self._grabber.read(timeout=max(self.camera_timeout, 3.0))
+        frame = self._grabber.read(timeout=max(self.camera_timeout, FIRST_FRAME_TIMEOUT))
         self._check_frame(frame)
 
     def _check_frame(self, frame: Frame) -> None:
@@ -556,16 +568,17 @@ class GantryBackend(Backend):
         if xy > ARRIVED or da > ARRIVED:
             pan = self.config.mapping.pan_axis
             self.link.send(protocol.jog_to(*target, feed=feed, pan_axis=pan))
-            deadline = time.monotonic() + 2.0 * seconds + 2.0
+            allowed = 2.0 * seconds + MOVE_SLACK
+            deadline = time.monotonic() + allowed
             while np.abs(self._measured(max_age=0.0) - target).max() > ARRIVED or (
                 self.link.status.state != "Idle"
             ):
                 if time.monotonic() > deadline:
                     raise HalTimeout(
                         f"the gantry did not reach the start pose {list(pose)} within "
-                        f"{2.0 * seconds + 2.0:.1f} s"
+                        f"{allowed:.1f} s"
                     )
-                time.sleep(0.02)
+                time.sleep(_MOVE_POLL)
         self._commanded = pose.copy()
         self._heading = heading
         self._target = target
@@ -712,10 +725,9 @@ class GantryBackend(Backend):
         while True:
             self._raise_fault()
             left = deadline - time.monotonic()
+            wait = min(max(left, _MIN_FRAME_WAIT), _FRAME_SLICE)
             try:
-                frame = self._grabber.read(
-                    timeout=min(max(left, 1e-3), _FRAME_SLICE), newer_than=self._frame_index
-                )
+                frame = self._grabber.read(timeout=wait, newer_than=self._frame_index)
             except HalTimeout as error:
                 if left > _FRAME_SLICE:
                     continue
@@ -777,7 +789,7 @@ class GantryBackend(Backend):
         self._threads_stop.set()
         thread = self._watchdog
         if thread is not None and thread is not threading.current_thread():
-            thread.join(timeout=1.0)
+            thread.join(timeout=_JOIN_TIMEOUT)
         if self.link is not None:
             self.link.close()
         if self._grabber is not None and self._owns_grabber:

@@ -61,10 +61,16 @@ from sagabot.hal.api import BackendClosed, HalFault, HalTimeout
 
 logger = logging.getLogger(__name__)
 
+#: Seconds the first frame may take by default: an FFMPEG stream's open and first read.
 DEFAULT_OPEN_TIMEOUT = 3.0
+#: Seconds one read of the backend may block by default: a camera streams far faster.
 DEFAULT_READ_TIMEOUT = 1.0
+#: Seconds without a frame after which a failing source is reopened, by default.
 DEFAULT_STALL_TIMEOUT = 1.0
+#: Seconds without a sign of life after which a camera is dead for good, by default.
 DEFAULT_DEAD_AFTER = 5.0
+#: Seconds :meth:`FrameGrabber.read` waits for a new frame, by default.
+DEFAULT_FRAME_WAIT = 1.0
 #: The frame rate of a video file whose CAP_PROP_FPS is missing or outside ``FILE_FPS_RANGE``.
 DEFAULT_FILE_FPS = 30.0
 FILE_FPS_RANGE = (0.1, 1000.0)
@@ -75,8 +81,8 @@ FAILED_READS = 3
 #: Pauses between failed open attempts, and between connections that failed before showing
 #: life: doubling from the first to the last, seconds.
 REOPEN_BACKOFF = (0.05, 0.5)
-#: How much longer than its own timeouts the constructor waits for the open or read that is
-#: under way at ``open_timeout``, so that its error can say how that ended, seconds.
+#: How much longer than its own timeouts a wait for the open or read under way lasts, seconds:
+#: the constructor's at ``open_timeout`` (so that its error can say how that ended) and close's.
 CALL_GRACE = 1.0
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 
@@ -214,7 +220,7 @@ class FrameGrabber:
         """The newest frame grabbed, without waiting; None before the first."""
         return self._latest
 
-    def read(self, timeout: float = 1.0, newer_than: int | None = None) -> Frame:
+    def read(self, timeout: float = DEFAULT_FRAME_WAIT, newer_than: int | None = None) -> Frame:
         """The newest frame, once there is one newer than ``newer_than``.
 
         Args:
@@ -262,7 +268,7 @@ class FrameGrabber:
             self._closed = True
             self._cond.notify_all()
         self._stop.set()
-        self._thread.join(self._open_timeout + self._read_timeout + 1.0)
+        self._thread.join(self._open_timeout + self._read_timeout + CALL_GRACE)
         if self._thread.is_alive():
             logger.warning(
                 "camera source %r: the reader thread is still blocked in OpenCV; it releases "

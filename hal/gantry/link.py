@@ -48,6 +48,12 @@ POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
 RESET_TRIES = 3
 #: Seconds a check of a stuck line waits for a status report.
 _CHECK_POLL = 0.2
+#: A wait sleeps at most this long between looks at its deadline and the reader's progress,
+#: and at least _WAIT_FLOOR (no spinning while a reader past the deadline drains), seconds.
+_WAIT_SLICE = 0.05
+_WAIT_FLOOR = 0.005
+#: Seconds close() waits for the reader thread to end (it wakes every POLL).
+_JOIN_TIMEOUT = 1.0
 
 
 class GrblLink:
@@ -124,7 +130,7 @@ class GrblLink:
         """Stop the reader and close the port; never raises."""
         self._stop.set()
         if self._reader is not None and self._reader is not threading.current_thread():
-            self._reader.join(timeout=1.0)
+            self._reader.join(timeout=_JOIN_TIMEOUT)
         with contextlib.suppress(serial.SerialException, OSError):
             self._serial.close()
 
@@ -371,7 +377,7 @@ class GrblLink:
                     return
                 if self._overdue(deadline, message):
                     raise HalTimeout(message)
-                self.cond.wait(min(max(deadline - time.monotonic(), 0.005), 0.05))
+                self.cond.wait(min(max(deadline - time.monotonic(), _WAIT_FLOOR), _WAIT_SLICE))
 
     def _overdue(self, deadline: float, message: str) -> bool:
         """Whether a wait with this deadline has timed out: the deadline has passed and the

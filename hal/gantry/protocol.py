@@ -12,6 +12,7 @@ import dataclasses
 import math
 import re
 
+#: The serial baud rate of GRBL 1.1 and grblHAL out of the box.
 BAUD = 115200
 #: Receive buffer of classic GRBL and of grblHAL, bytes.
 RX_BUFFER_GRBL = 128
