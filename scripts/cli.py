@@ -304,92 +304,29 @@ def _transfer(args: argparse.Namespace) -> int:
     return 0
 
 
-_FAULT_KEYS = ("drop", "garble", "latency", "error", "error_after", "alarm", "alarm_after",
-               "vanish_after", "deaf_on_repeated_cancel", "camera_freeze_after",
-               "camera_die_after")  # fmt: skip
-
-
-def _faults(items: list[str]) -> dict[str, float]:
-    """The --fault options as numbers, checked (``Faults.check`` in hal/emulator/machine.py for
-    the link's)."""
-    faults = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        key = key.replace("-", "_")
-        if key not in _FAULT_KEYS or not value:
-            raise ValueError(f"--fault must be KEY=VALUE with KEY one of {list(_FAULT_KEYS)}, "
-                             f"got {item!r}")  # fmt: skip
-        try:
-            faults[key] = float(value)
-        except ValueError as error:
-            raise ValueError(f"--fault {key} needs a number, got {value!r}") from error
-    return faults
-
-
 def _interrupt(*_: object) -> None:
     raise KeyboardInterrupt
 
 
 def _emulate_gantry(args: argparse.Namespace) -> int:
-    import dataclasses
     import json
     import signal
     import time
 
     from sagabot.files.atomic import write_text
     from sagabot.hal.emulator.camera import EmulatedCamera
-    from sagabot.hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
+    from sagabot.hal.emulator.options import machine_settings, parse_faults
     from sagabot.hal.emulator.pty import GrblEmulator
     from sagabot.hal.gantry.calibration import Calibration
     from sagabot.hal.gantry.config import GantryConfig
 
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
-    faults = _faults(args.fault)
-    ints = {"error", "error_after", "alarm"}
-    for key in ints & set(faults):
-        if faults[key] != int(faults[key]):
-            raise ValueError(f"--fault {key} needs a whole number, got {faults[key]:g}")
-    if faults.get("deaf_on_repeated_cancel", 0.0) not in (0.0, 1.0):
-        raise ValueError("--fault deaf_on_repeated_cancel is 0 or 1, got "
-                         f"{faults['deaf_on_repeated_cancel']:g}")  # fmt: skip
-    for key in ("camera_freeze_after", "camera_die_after"):
-        if faults.get(key, 0.0) < 0:
-            raise ValueError(f"--fault {key} must be >= 0 seconds, got {faults[key]:g}")
-    kinds = {**dict.fromkeys(ints, int), "deaf_on_repeated_cancel": bool}
-    serial_faults = Faults(**{k: kinds.get(k, float)(v) for k, v in faults.items()
-                              if not k.startswith("camera_")})  # fmt: skip
-    serial_faults.check()
-    t = config.travel
-    if min(t.x[0], t.y[0]) < 0:
-        raise ValueError(
-            f"the emulator counts machine positions from 0 up to its travel; {args.config} has "
-            f"travel x {list(t.x)}, y {list(t.y)}: give it a config whose X and Y travel start at "
-            "0 or above"
-        )
-    pan = config.mapping.pan_axis
-    if pan != PAN_AXIS[args.axes]:
-        raise ValueError(
-            f"--axes {args.axes} turns the camera's pan with {PAN_AXIS[args.axes]}, but "
-            f"{args.config or 'the default gantry config'} puts it on {pan}: give it a config with "
-            f'pan_axis = "{PAN_AXIS[args.axes]}" under [mapping]'
-            + (" (configs/gantry_xyz.toml)" if args.axes == "XYZ" else "")
-        )
-    origin = config.mapping.origin
-    defaults = MachineSettings(axes=args.axes)
-    settings = dataclasses.replace(
-        defaults,
-        max_travel=(t.x[1], t.y[1], *defaults.max_travel[2:]),
-        start=(origin[0], origin[1], *defaults.start[2:]),
-        rx_buffer=config.serial.rx_buffer,
-    )
+    faults = parse_faults(args.fault)
+    settings = machine_settings(config, args.axes, args.config)
     calibration = Calibration.emulated(tile=args.tile)
     out = Path(args.out)
     calibration_path = calibration.save(out / "camera.toml")
-    emulator = GrblEmulator(settings, start_alarmed=args.start_alarmed, faults=serial_faults)
-    camera_faults = {
-        "freeze_after": faults.get("camera_freeze_after"),
-        "die_after": faults.get("camera_die_after"),
-    }
+    emulator = GrblEmulator(settings, start_alarmed=args.start_alarmed, faults=faults.device)
     with (
         emulator as emu,
         EmulatedCamera(
@@ -398,23 +335,24 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
             calibration=calibration,
             fps=args.fps,
             port=args.camera_port,
-            **camera_faults,
+            **faults.camera,
         ) as camera,
     ):
-        write_text(out / "emulator.json", json.dumps(
-            {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)},
-            indent=2) + "\n")  # fmt: skip
+        setup = {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)}
+        write_text(out / "emulator.json", json.dumps(setup, indent=2) + "\n")
         firmware = "GRBL 1.1h" if args.axes == "XYZ" else "grblHAL-like 4-axis GRBL"
+        size = f"{calibration.width} x {calibration.height}"
         print(f"{firmware} emulator on {emu.port} (axes {args.axes}, any baud)")
-        print(f"camera:      {camera.url} ({calibration.width} x {calibration.height}, "
-              f"{args.fps:g} fps)")  # fmt: skip
+        print(f"camera:      {camera.url} ({size}, {args.fps:g} fps)")
         print(f"calibration: {calibration_path}")
-        if faults:
-            print(f"faults:      {faults}")
+        if faults.given:
+            print(f"faults:      {faults.given}")
         print("run a controller on it with:")
         config_flag = f" --gantry-config {args.config}" if args.config else ""
-        print(f"  sagabot transfer examples/evolved --backend gantry --port {emu.port} "
-              f"--camera {camera.url} --calibration {calibration_path}{config_flag}")  # fmt: skip
+        print(
+            f"  sagabot transfer examples/evolved --backend gantry --port {emu.port} "
+            f"--camera {camera.url} --calibration {calibration_path}{config_flag}"
+        )
         print("Ctrl-C (or SIGTERM) stops the emulator.", flush=True)
         signal.signal(signal.SIGTERM, _interrupt)
         while True:
@@ -523,26 +461,40 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     move.set_defaults(run=_transfer)
 
+    from sagabot.hal.emulator.machine import AXIS_MODES
+    from sagabot.hal.emulator.mjpeg import DEFAULT_FPS
+    from sagabot.hal.emulator.options import FAULT_KEYS
+    from sagabot.hal.gantry.calibration import RIG_TILE
+
     emulate = commands.add_parser(
         "emulate-gantry", help="a GRBL gantry on a pseudo-terminal and its MJPEG camera"
     )
     emulate.add_argument("--config", help="gantry TOML (mapping, travel, arena wall height)")
     emulate.add_argument("--out", default="out/emulated", help="where camera.toml is written")
     emulate.add_argument("--camera-port", type=_non_negative, default=8081, help="default 8081")
-    emulate.add_argument("--fps", type=_positive_float, default=30.0, help="default 30")
-    emulate.add_argument("--tile", type=_positive_int, default=96, help="view size (default 96)")
+    emulate.add_argument(
+        "--fps", type=_positive_float, default=DEFAULT_FPS, help=f"default {DEFAULT_FPS:g}"
+    )
+    emulate.add_argument(
+        "--tile", type=_positive_int, default=RIG_TILE, help=f"view size (default {RIG_TILE})"
+    )
     emulate.add_argument(
         "--start-alarmed", action="store_true", help="power up locked, as with homing enabled"
     )
     emulate.add_argument(
-        "--axes", choices=("XYZ", "XYZA"), default="XYZA",
+        "--axes",
+        choices=AXIS_MODES,
+        default="XYZA",
         help="XYZA (default): a grblHAL with the pan on A; XYZ: a classic 3-axis GRBL 1.1h "
-        "with the pan on Z (needs a config with pan_axis = \"Z\": configs/gantry_xyz.toml)",
-    )  # fmt: skip
+        'with the pan on Z (needs a config with pan_axis = "Z": configs/gantry_xyz.toml)',
+    )
     emulate.add_argument(
-        "--fault", action="append", default=[], metavar="KEY=VALUE",
-        help=f"inject a fault; KEY one of {', '.join(_FAULT_KEYS)}",
-    )  # fmt: skip
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"inject a fault; KEY one of {', '.join(FAULT_KEYS)}",
+    )
     emulate.set_defaults(run=_emulate_gantry)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")

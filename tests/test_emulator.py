@@ -2,14 +2,17 @@
 (hal/emulator/pty.py) carries the machine's behaviour (pinned on its own clock in
 tests/test_grbl_machine.py) to a real serial client."""
 
+import re
 import time
 
 import pytest
 import serial
 
 from sagabot.hal.emulator import machine as machine_module
-from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.emulator.options import machine_settings, parse_faults
 from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.gantry.config import GantryConfig, MappingParams, SerialParams, TravelParams
 from sagabot.hal.gantry.protocol import (
     BAUD,
     CYCLE_START,
@@ -181,3 +184,55 @@ def test_the_emulate_gantry_command_refuses_a_three_axis_machine_without_a_pan_o
     error = capsys.readouterr().err
     assert 'pan_axis = "Z"' in error and "configs/gantry_xyz.toml" in error
     assert not (tmp_path / "out").exists()
+
+
+def test_fault_options_become_the_devices_faults_and_the_cameras():
+    device = ["drop=0.1", "error=3", "error-after=2", "deaf_on_repeated_cancel=1"]
+    faults = parse_faults([*device, "camera_die_after=4"])
+    assert faults.given == {
+        "drop": 0.1,
+        "error": 3.0,
+        "error_after": 2.0,
+        "deaf_on_repeated_cancel": 1.0,
+        "camera_die_after": 4.0,
+    }
+    assert faults.device == Faults(drop=0.1, error=3, error_after=2, deaf_on_repeated_cancel=True)
+    assert type(faults.device.error) is int and faults.device.deaf_on_repeated_cancel is True
+    assert faults.camera == {"freeze_after": None, "die_after": 4.0}
+
+
+@pytest.mark.parametrize(
+    ("items", "says"),
+    [
+        (["speed=3"], "--fault must be KEY=VALUE with KEY one of ['drop', "),
+        (["drop"], "--fault must be KEY=VALUE"),
+        (["drop=x"], "--fault drop needs a number, got 'x'"),
+        (["alarm=2.5"], "--fault alarm needs a whole number, got 2.5"),
+        (["deaf_on_repeated_cancel=2"], "--fault deaf_on_repeated_cancel is 0 or 1, got 2"),
+        (["camera_freeze_after=-1"], "--fault camera_freeze_after must be >= 0 seconds, got -1"),
+        (["garble=1.5"], "fault garble is a probability in [0, 1], got 1.5"),
+    ],
+)
+def test_fault_options_that_make_no_sense_are_refused_by_name(items, says):
+    with pytest.raises(ValueError, match=re.escape(says)):
+        parse_faults(items)
+
+
+def test_the_emulated_machine_takes_its_travel_start_and_rx_buffer_from_the_gantry_config():
+    config = GantryConfig(
+        serial=SerialParams(rx_buffer=256),
+        mapping=MappingParams(origin=(150.0, 120.0)),
+        travel=TravelParams(x=(0.0, 300.0), y=(0.0, 250.0)),
+    )
+    settings = machine_settings(config, "XYZA")
+    default = MachineSettings()
+    assert settings.max_travel == (300.0, 250.0, *default.max_travel[2:])
+    assert settings.start == (150.0, 120.0, 0.0, 0.0)
+    assert settings.rx_buffer == 256
+    assert settings.max_rate == default.max_rate
+
+
+def test_the_emulated_machine_counts_its_travel_from_zero():
+    config = GantryConfig(travel=TravelParams(x=(-10.0, 300.0)))
+    with pytest.raises(ValueError, match=r"counts machine positions from 0 .* g\.toml has travel"):
+        machine_settings(config, "XYZA", "g.toml")
