@@ -166,23 +166,40 @@ def build_mjcf(config: WorldParams | None = None) -> str:
     # Arena surfaces are pure black or pure white whatever the light: white ones glow fully.
     for name, rgba, emission in (("white", "1 1 1 1", "1"), ("black", "0 0 0 1", "0")):
         ET.SubElement(
-            asset, "material", name=name, rgba=rgba, emission=emission, specular="0",
-            shininess="0", reflectance="0",
-        )  # fmt: skip
+            asset,
+            "material",
+            name=name,
+            rgba=rgba,
+            emission=emission,
+            specular="0",
+            shininess="0",
+            reflectance="0",
+        )
     ET.SubElement(asset, "material", name="body", rgba=".85 .25 .15 1", specular="0")
     ET.SubElement(asset, "material", name="part", rgba=".2 .3 .8 1", specular="0")
 
     world = ET.SubElement(root, "worldbody")
     floor_half = (ARENA_RADIUS + _WALL_THICKNESS + 1) * s
     ET.SubElement(
-        world, "geom", name="floor", type="plane", size=_fmt(floor_half, floor_half, 0.01 * s),
-        material="white", group=str(GROUP_ARENA), contype="0", conaffinity=str(_FLOOR_BIT),
-    )  # fmt: skip
+        world,
+        "geom",
+        name="floor",
+        type="plane",
+        size=_fmt(floor_half, floor_half, 0.01 * s),
+        material="white",
+        group=str(GROUP_ARENA),
+        contype="0",
+        conaffinity=str(_FLOOR_BIT),
+    )
     view = 2 * (ARENA_RADIUS + _WALL_THICKNESS + _VIEW_MARGIN) * s
     ET.SubElement(
-        world, "camera", name="top", pos=_fmt(0, 0, 3 * c.wall_height_max * s),
-        projection="orthographic", fovy=f"{view:.9g}",
-    )  # fmt: skip
+        world,
+        "camera",
+        name="top",
+        pos=_fmt(0, 0, 3 * c.wall_height_max * s),
+        projection="orthographic",
+        fovy=f"{view:.9g}",
+    )
 
     arena = ET.SubElement(world, "body", name="arena")
     # The body's bounding volumes live in its inertial frame: pin that frame to the body's own,
@@ -196,100 +213,192 @@ def build_mjcf(config: WorldParams | None = None) -> str:
         phi = 2 * math.pi * k / n
         rc = ARENA_RADIUS + _WALL_THICKNESS / 2
         ET.SubElement(
-            arena, "geom", name=f"wall{k}", type="box",
+            arena,
+            "geom",
+            name=f"wall{k}",
+            type="box",
             size=_fmt(_WALL_THICKNESS / 2 * s, half_len * s, hmax / 2 * s),
             pos=_fmt(rc * math.cos(phi) * s, rc * math.sin(phi) * s, float(wall_z)),
-            euler=_fmt(0, 0, phi), material="black", group=str(GROUP_ARENA),
-            contype="0", conaffinity=str(_WALL_BIT), friction=f"{WALL_FRICTION}",
-        )  # fmt: skip
+            euler=_fmt(0, 0, phi),
+            material="black",
+            group=str(GROUP_ARENA),
+            contype="0",
+            conaffinity=str(_WALL_BIT),
+            friction=f"{WALL_FRICTION}",
+        )
     ET.SubElement(
-        arena, "geom", name="ceiling", type="cylinder",
+        arena,
+        "geom",
+        name="ceiling",
+        type="cylinder",
         size=_fmt((ARENA_RADIUS + _WALL_THICKNESS) * s, _CEILING_HALF_THICKNESS * s),
-        pos=_fmt(0, 0, float(ceiling_z)), material="white",
-        group=str(GROUP_CEILING), contype="0", conaffinity="0",
-    )  # fmt: skip
+        pos=_fmt(0, 0, float(ceiling_z)),
+        material="white",
+        group=str(GROUP_CEILING),
+        contype="0",
+        conaffinity="0",
+    )
 
     robot = ET.SubElement(world, "body", name="robot", pos="0 0 0")
     ET.SubElement(robot, "freejoint", name="root")
     zc = CHASSIS_CLEARANCE + ROBOT_HEIGHT / 2
-    ET.SubElement(robot, "inertial", pos=_fmt(0, 0, zc * s), mass=f"{c.body_mass:.9g}",
-                  diaginertia=_fmt(*_cylinder_inertia(c.body_mass, ROBOT_RADIUS * s,
-                                                      ROBOT_HEIGHT * s)))  # fmt: skip
     ET.SubElement(
-        robot, "geom", name="chassis", type="cylinder",
-        size=_fmt(ROBOT_RADIUS * s, ROBOT_HEIGHT / 2 * s), pos=_fmt(0, 0, zc * s),
-        material="body", group=str(GROUP_CHASSIS), contype=str(_WALL_BIT), conaffinity="0",
-        mass="0", condim="3", friction=f"{WALL_FRICTION}",
-    )  # fmt: skip
+        robot,
+        "inertial",
+        pos=_fmt(0, 0, zc * s),
+        mass=f"{c.body_mass:.9g}",
+        diaginertia=_fmt(*_cylinder_inertia(c.body_mass, ROBOT_RADIUS * s, ROBOT_HEIGHT * s)),
+    )
+    ET.SubElement(
+        robot,
+        "geom",
+        name="chassis",
+        type="cylinder",
+        size=_fmt(ROBOT_RADIUS * s, ROBOT_HEIGHT / 2 * s),
+        pos=_fmt(0, 0, zc * s),
+        material="body",
+        group=str(GROUP_CHASSIS),
+        contype=str(_WALL_BIT),
+        conaffinity="0",
+        mass="0",
+        condim="3",
+        friction=f"{WALL_FRICTION}",
+    )
     # A nose so the heading shows in the top-down view; it never collides.
     ET.SubElement(
-        robot, "geom", name="nose", type="box", size=_fmt(0.6 * s, 0.25 * s, 0.05 * s),
+        robot,
+        "geom",
+        name="nose",
+        type="box",
+        size=_fmt(0.6 * s, 0.25 * s, 0.05 * s),
         pos=_fmt((ROBOT_RADIUS - 0.7) * s, 0, (CHASSIS_CLEARANCE + ROBOT_HEIGHT + 0.05) * s),
-        rgba="1 .9 .2 1", group=str(GROUP_PARTS), contype="0", conaffinity="0", mass="0",
-    )  # fmt: skip
+        rgba="1 .9 .2 1",
+        group=str(GROUP_PARTS),
+        contype="0",
+        conaffinity="0",
+        mass="0",
+    )
     for name, x in (("castor_front", 1.4), ("castor_back", -1.4)):
         ET.SubElement(
-            robot, "geom", name=name, type="sphere", size=f"{_CASTOR_RADIUS * s:.9g}",
-            pos=_fmt(x * s, 0, _CASTOR_RADIUS * s), material="part", group=str(GROUP_PARTS),
-            contype=str(_FLOOR_BIT), conaffinity="0", condim="1", priority="1", mass="0",
-        )  # fmt: skip
+            robot,
+            "geom",
+            name=name,
+            type="sphere",
+            size=f"{_CASTOR_RADIUS * s:.9g}",
+            pos=_fmt(x * s, 0, _CASTOR_RADIUS * s),
+            material="part",
+            group=str(GROUP_PARTS),
+            contype=str(_FLOOR_BIT),
+            conaffinity="0",
+            condim="1",
+            priority="1",
+            mass="0",
+        )
     for name, a0 in (("FB", 0.0), ("BB", math.pi)):
         # A box over the body's arc |angle - a0| < half_arc: the chord at R cos(half_arc) out to
         # a little beyond the surface, where contact points with the wall lie.
         reach = ROBOT_RADIUS * (1 - math.cos(c.bumper_half_arc)) + _TOUCH_MARGIN
         xc = (ROBOT_RADIUS + _TOUCH_MARGIN - reach / 2) * math.cos(a0)
         ET.SubElement(
-            robot, "site", name=f"{name.lower()}_touch", type="box",
+            robot,
+            "site",
+            name=f"{name.lower()}_touch",
+            type="box",
             size=_fmt(reach / 2 * s, (ROBOT_RADIUS + _TOUCH_MARGIN) * s, ROBOT_HEIGHT / 2 * s),
-            pos=_fmt(xc * s, 0, zc * s), group="4",
-        )  # fmt: skip
+            pos=_fmt(xc * s, 0, zc * s),
+            group="4",
+        )
     # Eye cameras for the camera-rendered mode; their poses are set per robot at render time.
     for name in ("eye_left", "eye_right"):
         ET.SubElement(robot, "camera", name=name, pos=_fmt(ROBOT_RADIUS * s, 0, EYE_HEIGHT * s))
 
+    spin = " ".join(_similar(f, c, 1) for f in WHEEL_SPIN_FRICTION)
     for side, y in (("left", c.wheel_base / 2), ("right", -c.wheel_base / 2)):
-        wheel = ET.SubElement(robot, "body", name=f"wheel_{side}",
-                              pos=_fmt(0, y * s, c.wheel_radius * s))  # fmt: skip
-        ET.SubElement(wheel, "joint", name=f"wheel_{side}", type="hinge", axis="0 1 0",
-                      armature=_similar(WHEEL_ARMATURE, c, 2), damping="0")  # fmt: skip
+        wheel = ET.SubElement(
+            robot, "body", name=f"wheel_{side}", pos=_fmt(0, y * s, c.wheel_radius * s)
+        )
         ET.SubElement(
-            wheel, "geom", name=f"wheel_{side}", type="cylinder",
-            size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s), zaxis="0 1 0",
-            material="part", group=str(GROUP_PARTS), contype=str(_FLOOR_BIT), conaffinity="0",
-            condim="3", friction=f"{c.wheel_friction:.9g} {_similar(WHEEL_SPIN_FRICTION[0], c, 1)} "
-            f"{_similar(WHEEL_SPIN_FRICTION[1], c, 1)}", mass=f"{_WHEEL_MASS}",
-        )  # fmt: skip
+            wheel,
+            "joint",
+            name=f"wheel_{side}",
+            type="hinge",
+            axis="0 1 0",
+            armature=_similar(WHEEL_ARMATURE, c, 2),
+            damping="0",
+        )
+        ET.SubElement(
+            wheel,
+            "geom",
+            name=f"wheel_{side}",
+            type="cylinder",
+            size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s),
+            zaxis="0 1 0",
+            material="part",
+            group=str(GROUP_PARTS),
+            contype=str(_FLOOR_BIT),
+            conaffinity="0",
+            condim="3",
+            friction=f"{c.wheel_friction:.9g} {spin}",
+            mass=f"{_WHEEL_MASS}",
+        )
 
     for name, phi in WHISKER_ANGLES.items():
+        root_xy = (ROBOT_RADIUS * math.cos(phi) * s, ROBOT_RADIUS * math.sin(phi) * s)
         whisker = ET.SubElement(
-            robot, "body", name=name.lower(),
-            pos=_fmt(ROBOT_RADIUS * math.cos(phi) * s, ROBOT_RADIUS * math.sin(phi) * s,
-                     _WHISKER_HEIGHT * s),
+            robot,
+            "body",
+            name=name.lower(),
+            pos=_fmt(*root_xy, _WHISKER_HEIGHT * s),
             euler=_fmt(0, 0, phi),
-        )  # fmt: skip
+        )
         ET.SubElement(
-            whisker, "joint", name=name.lower(), type="hinge", axis="0 0 1",
+            whisker,
+            "joint",
+            name=name.lower(),
+            type="hinge",
+            axis="0 0 1",
             stiffness=_similar(c.whisker_stiffness, c, 2),
             damping=_similar(c.whisker_stiffness * WHISKER_DAMPING_TIME, c, 2),
-            range=_fmt(-WHISKER_RANGE, WHISKER_RANGE), armature=_similar(WHISKER_ARMATURE, c, 2),
-        )  # fmt: skip
+            range=_fmt(-WHISKER_RANGE, WHISKER_RANGE),
+            armature=_similar(WHISKER_ARMATURE, c, 2),
+        )
         tip = _fmt(0, 0, 0, c.whisker_length * s, 0, 0)
         ET.SubElement(
-            whisker, "geom", name=name.lower(), type="capsule", fromto=tip,
-            size=f"{_WHISKER_RADIUS * s:.9g}", material="part", group=str(GROUP_PARTS),
-            contype=str(_WALL_BIT), conaffinity="0", condim="1", priority="1",
+            whisker,
+            "geom",
+            name=name.lower(),
+            type="capsule",
+            fromto=tip,
+            size=f"{_WHISKER_RADIUS * s:.9g}",
+            material="part",
+            group=str(GROUP_PARTS),
+            contype=str(_WALL_BIT),
+            conaffinity="0",
+            condim="1",
+            priority="1",
             mass=f"{_WHISKER_MASS}",
-        )  # fmt: skip
-        ET.SubElement(whisker, "site", name=f"{name.lower()}_touch", type="capsule", fromto=tip,
-                      size=f"{3 * _WHISKER_RADIUS * s:.9g}", group="4")  # fmt: skip
+        )
+        ET.SubElement(
+            whisker,
+            "site",
+            name=f"{name.lower()}_touch",
+            type="capsule",
+            fromto=tip,
+            size=f"{3 * _WHISKER_RADIUS * s:.9g}",
+            group="4",
+        )
 
     actuators = ET.SubElement(root, "actuator")
     for side in ("left", "right"):
         ET.SubElement(
-            actuators, "velocity", name=side, joint=f"wheel_{side}", kv=_similar(WHEEL_KV, c, 2),
+            actuators,
+            "velocity",
+            name=side,
+            joint=f"wheel_{side}",
+            kv=_similar(WHEEL_KV, c, 2),
             forcerange=f"-{_similar(WHEEL_TORQUE_MAX, c, 2)} {_similar(WHEEL_TORQUE_MAX, c, 2)}",
             ctrlrange=_fmt(-c.wheel_speed_max, c.wheel_speed_max),
-        )  # fmt: skip
+        )
     sensors = ET.SubElement(root, "sensor")
     for name in TACTILE_NAMES:
         ET.SubElement(sensors, "touch", name=name, site=f"{name.lower()}_touch")

@@ -149,8 +149,8 @@ def start_load(
     try:
         for k in range(per_core * cores):
             kind = KINDS[k % len(KINDS)]
-            command = [sys.executable, "-m", "tests.busyload", "--worker", kind,
-                       "--video", str(video), "--threads", str(cores)]  # fmt: skip
+            worker = ["--worker", kind, "--video", str(video), "--threads", str(cores)]
+            command = [sys.executable, "-m", "tests.busyload", *worker]
             processes.append(
                 subprocess.Popen(command, cwd=root, env=env, stdout=subprocess.PIPE, text=True)
             )

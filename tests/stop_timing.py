@@ -47,10 +47,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=10)
     args = parser.parse_args(argv)
-    print(f"watchdog {CONFIG.motion.watchdog:g} s, control_dt {CONFIG.motion.control_dt:g} s, "
-          f"queue_ahead {CONFIG.motion.queue_ahead:g} s; {args.trials} stops each")  # fmt: skip
-    print("| machine | cancel after the last sends | at rest after the last sends | "
-          "at rest after the last step() returned |")  # fmt: skip
+    print(
+        f"watchdog {CONFIG.motion.watchdog:g} s, control_dt {CONFIG.motion.control_dt:g} s, "
+        f"queue_ahead {CONFIG.motion.queue_ahead:g} s; {args.trials} stops each"
+    )
+    print(
+        "| machine | cancel after the last sends | at rest after the last sends | "
+        "at rest after the last step() returned |"
+    )
     print("| --- | --- | --- | --- |")
     for name, settings in MACHINES.items():
         with (
@@ -63,14 +67,15 @@ def main(argv: list[str] | None = None) -> int:
         def spread(values: list[float]) -> str:
             if not values:
                 return "none needed"
-            return (f"{np.median(values):.3f} s ({min(values):.3f} \u2013 "
-                    f"{max(values):.3f})")  # fmt: skip
+            return f"{np.median(values):.3f} s ({min(values):.3f} \u2013 {max(values):.3f})"
 
         cancel = spread(cancels) + (
             f", in {len(cancels)} of {len(runs)} stops" if len(cancels) < len(runs) else ""
         )
-        print(f"| {name} | {cancel} | {spread([r for _, r, _ in runs])} | "
-              f"{spread([r for _, _, r in runs])} |")  # fmt: skip
+        print(
+            f"| {name} | {cancel} | {spread([r for _, r, _ in runs])} | "
+            f"{spread([r for _, _, r in runs])} |"
+        )
     return 0
 
 

@@ -99,8 +99,10 @@ def test_a_move_beyond_travel_is_a_critical_alarm_2_until_a_soft_reset():
             link.write(SOFT_RESET)
             # The line that raised it returns from its parse (ok), then GRBL restarts.
             assert [read_line(link) for _ in range(3)] == [
-                "ok", "GrblHAL 1.1f ['$' or '$HELP' for help]", "[MSG:'$H'|'$X' to unlock]"
-            ]  # fmt: skip
+                "ok",
+                "GrblHAL 1.1f ['$' or '$HELP' for help]",
+                "[MSG:'$H'|'$X' to unlock]",
+            ]
             assert status(link).state == "Alarm"
             assert ask(link, "$J=G91 X1 F100") == ["error:8"]
             assert ask(link, "G1 X1 F100") == ["error:9"]

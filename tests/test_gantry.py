@@ -592,19 +592,26 @@ def test_the_frame_grabber_on_the_emulated_camera_never_repeats_and_recovers(rig
 def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
     """The device's $110.. rates, $120.. accelerations and $130.. travel are read at connect and
     checked against the configuration and what the controller needs."""
-    slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
-                           acceleration=(300.0, 1500.0, 200.0, 30000.0),
-                           max_travel=(300.0, 400.0, 100.0, 1e9))  # fmt: skip
+    slow = MachineSettings(
+        start=CENTRE,
+        max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
+        acceleration=(300.0, 1500.0, 200.0, 30000.0),
+        max_travel=(300.0, 400.0, 100.0, 1e9),
+    )
     with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
         assert robot.machine_settings[110] == 1800.0
     warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert any("$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w
-               for w in warnings), warnings  # fmt: skip
+    assert any(
+        "$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w for w in warnings
+    ), warnings
     # 45 mm/s at 300 mm/s^2: 0.15 s to stop, after the watchdog's 0.15 s.
-    assert any("takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w
-               for w in warnings), warnings  # fmt: skip
-    assert any("$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w
-               for w in warnings), warnings  # fmt: skip
-    assert any("travel.x spans 400 mm but the machine's $130 max travel is 300" in w
-               for w in warnings), warnings  # fmt: skip
+    assert any(
+        "takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w for w in warnings
+    ), warnings
+    assert any(
+        "$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w for w in warnings
+    ), warnings
+    assert any(
+        "travel.x spans 400 mm but the machine's $130 max travel is 300" in w for w in warnings
+    ), warnings
     assert not any("$111" in w for w in warnings)

@@ -139,9 +139,8 @@ def test_a_pan_axis_that_is_not_rotary_or_extra_is_refused():
 )
 def test_build_info_gives_the_planner_rx_buffer_and_axes(lines, version, blocks, rx, axes):
     info = parse_build_info(lines)
-    assert (info.version, info.planner_blocks, info.rx_buffer, info.axes) == (
-        version, blocks, rx, axes
-    )  # fmt: skip
+    told = (info.version, info.planner_blocks, info.rx_buffer, info.axes)
+    assert told == (version, blocks, rx, axes)
 
 
 @pytest.mark.parametrize("bad", ["[OPT:V,15]", "[OPT:V,x,128]", "[AXS:4:XYZ]", "[AXS:n:XYZA]"])

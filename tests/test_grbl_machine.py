@@ -528,8 +528,12 @@ def test_the_four_axis_mode_presents_as_grblhal():
     assert lines(m.take_output()) == [GRBLHAL_BANNER]
     assert report(m).mpos == (0.0, 0.0, 0.0, 0.0)
     assert ask(m, "$I") == [
-        "[VER:1.1f.20240222:]", "[OPT:V,15,128,4,0]", "[AXS:4:XYZA]", "[FIRMWARE:grblHAL]", "ok"
-    ]  # fmt: skip
+        "[VER:1.1f.20240222:]",
+        "[OPT:V,15,128,4,0]",
+        "[AXS:4:XYZA]",
+        "[FIRMWARE:grblHAL]",
+        "ok",
+    ]
     settings = ask(m, "$$")
     for key in (100, 103, 110, 113, 120, 123, 130, 133):
         assert any(line.startswith(f"${key}=") for line in settings)
@@ -541,9 +545,8 @@ def test_the_four_axis_mode_presents_as_grblhal():
 def test_machine_settings_follow_the_axes():
     xyz = MachineSettings(axes="XYZ")
     assert len(xyz.max_travel) == len(xyz.max_rate) == len(xyz.acceleration) == 3
-    assert (xyz.max_travel[2], xyz.max_rate[2], xyz.acceleration[2]) == (
-        ROTARY.travel, ROTARY.rate, ROTARY.acceleration
-    )  # fmt: skip
+    rotary = (ROTARY.travel, ROTARY.rate, ROTARY.acceleration)
+    assert (xyz.max_travel[2], xyz.max_rate[2], xyz.acceleration[2]) == rotary
     assert MachineSettings().max_rate == tuple(d.rate for d in AXIS_DEFAULTS["XYZA"])
     assert MachineSettings(axes="XYZ", start=(1, 2, 3)).start == (1.0, 2.0, 3.0)
     with pytest.raises(ValueError, match=r"max_rate must have 3 values .*'XYZ'.*got 4"):
@@ -590,8 +593,12 @@ def test_the_machine_does_not_depend_on_how_its_time_is_cut_up():
     def script(step):
         m = machine(line_time=(0.001, 0.005), report_time=(0.001, 0.003))
         out = b""
-        for t, data in ((0.0, b"$J=G91X5Y2F3000\n"), (0.05, b"?$J=G91A90F9000\n"),
-                        (0.1, JOG_CANCEL), (0.3, b"?G1X1F600\n?")):  # fmt: skip
+        for t, data in (
+            (0.0, b"$J=G91X5Y2F3000\n"),
+            (0.05, b"?$J=G91A90F9000\n"),
+            (0.1, JOG_CANCEL),
+            (0.3, b"?G1X1F600\n?"),
+        ):
             while m.now < t - 1e-12:
                 m.advance(min(step, t - m.now))
                 out += m.take_output()

@@ -65,10 +65,13 @@ def test_a_grabber_clock_that_jumps_past_dead_after_does_not_condemn_a_working_c
     with (
         MjpegServer(_frames, fps=30) as server,
         FrameGrabber(
-            server.url, read_timeout=0.5, stall_timeout=0.5, dead_after=1.0,
+            server.url,
+            read_timeout=0.5,
+            stall_timeout=0.5,
+            dead_after=1.0,
             clock=lambda: time.monotonic() + offset[0],
         ) as grabber,
-    ):  # fmt: skip
+    ):
         first = grabber.read(timeout=5.0)
         offset[0] += 10.0
         later = grabber.read(timeout=5.0)
@@ -99,9 +102,13 @@ GRABBER_SCRIPT = textwrap.dedent(
 def test_a_grabber_whose_process_was_stopped_past_dead_after_reads_on():
     with MjpegServer(_frames, fps=30) as server:
         reader = subprocess.Popen(
-            [sys.executable, "-c", GRABBER_SCRIPT, server.url], cwd=ROOT, text=True,
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+            [sys.executable, "-c", GRABBER_SCRIPT, server.url],
+            cwd=ROOT,
+            text=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         try:
             assert reader.stdout.readline().strip() == "ready"
             reader.send_signal(signal.SIGSTOP)
@@ -122,15 +129,20 @@ def test_a_transfer_whose_process_was_stopped_carries_on_when_continued(tmp_path
     summary counts the late timesteps."""
     with emulated_gantry() as (emulator, camera):
         calibration = camera.calibration.save(tmp_path / "camera.toml")
+        argv = [
+            *("--port", emulator.port, "--camera", camera.url, "--calibration", str(calibration)),
+            *("--start", "15,3,2", "--steps", "30", "--no-compare", "--out", str(tmp_path / "out")),
+            # Time for the camera stream to be reopened after the stop on a busy computer.
+            *("--camera-timeout", "5"),
+        ]
         run = subprocess.Popen(
-            [sys.executable, "-m", "sagabot.cli", "transfer", str(EVOLVED),
-             "--port", emulator.port, "--camera", camera.url, "--calibration", str(calibration),
-             "--start", "15,3,2", "--steps", "30", "--no-compare", "--out", str(tmp_path / "out"),
-             # Time for the camera stream to be reopened after the stop on a busy computer.
-             "--camera-timeout", "5"],
-            cwd=ROOT, env={**os.environ, "MUJOCO_GL": "egl"}, text=True,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+            [sys.executable, "-m", "sagabot.cli", "transfer", str(EVOLVED), *argv],
+            cwd=ROOT,
+            env={**os.environ, "MUJOCO_GL": "egl"},
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         try:
             lines = []
             while not any("step   10" in line for line in lines):

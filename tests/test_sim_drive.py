@@ -69,6 +69,10 @@ def test_noise_scatters_robots_driving_the_same_commands():
 @pytest.mark.parametrize("scale", [0.002, 0.05, 1.0])
 def test_the_robot_moves_the_same_in_arena_units_at_any_scale(scale):
     reference = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5))
-    scaled = run((1.0, 0.6), 30, pose=(-6.0, 2.0, 0.5), config=WorldParams(
-        scale=scale, motor_noise=0.0, motion_noise=0.0))  # fmt: skip
+    scaled = run(
+        (1.0, 0.6),
+        30,
+        pose=(-6.0, 2.0, 0.5),
+        config=WorldParams(scale=scale, motor_noise=0.0, motion_noise=0.0),
+    )
     np.testing.assert_allclose(scaled, reference, atol=1e-3)

@@ -44,8 +44,10 @@ def main(argv: list[str] | None = None) -> int:
         motion=dataclasses.replace(CONFIG.motion, queue_ahead=args.queue_ahead),
     )
     start = CENTRE if pan == "A" else CENTRE[:3]
-    print(f"axes {args.axes} (pan on {pan}), queue_ahead {args.queue_ahead:g} s, "
-          f"{args.runs} runs of {args.steps} steps per start")  # fmt: skip
+    print(
+        f"axes {args.axes} (pan on {pan}), queue_ahead {args.queue_ahead:g} s, "
+        f"{args.runs} runs of {args.steps} steps per start"
+    )
     print(
         "| start | E on the gantry | E in the simulator | distance mean / max | pose lag mean "
         "/ max | head stopped before a step's end | late steps, watchdog stops, faults |"
@@ -61,18 +63,26 @@ def main(argv: list[str] | None = None) -> int:
                 connect(emulator, camera, config=config) as robot,
             ):
                 try:
-                    made = transfer(EVOLVED, out, robot, label="gantry", start=np.array(pose),
-                                    steps=args.steps)  # fmt: skip
+                    made = transfer(
+                        EVOLVED, out, robot, label="gantry", start=np.array(pose), steps=args.steps
+                    )
                 except Exception as error:
                     rows.append({"fault": f"{type(error).__name__}: {error}"})
                     continue
                 d = made.details
-                rows.append({
-                    "e": made.score, "sim": made.sim_score, "dmean": float(made.distance.mean()),
-                    "dmax": float(made.distance.max()), "lag": d["pose_lag"],
-                    "dry": (d["dry_polls"], d["lead_polls"]), "late": d["overruns"],
-                    "trips": d["watchdog_trips"], "fault": None,
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "e": made.score,
+                        "sim": made.sim_score,
+                        "dmean": float(made.distance.mean()),
+                        "dmax": float(made.distance.max()),
+                        "lag": d["pose_lag"],
+                        "dry": (d["dry_polls"], d["lead_polls"]),
+                        "late": d["overruns"],
+                        "trips": d["watchdog_trips"],
+                        "fault": None,
+                    }
+                )
         ok = [r for r in rows if r["fault"] is None]
         faults = [r["fault"] for r in rows if r["fault"] is not None]
 

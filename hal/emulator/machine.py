@@ -185,8 +185,9 @@ class MachineSettings:
         for name in ("line_time", "report_time"):
             low, high = getattr(self, name)
             if not 0 <= low <= high:
-                raise ValueError(f"{name} must be (low, high) with 0 <= low <= high, got "
-                                 f"{getattr(self, name)}")  # fmt: skip
+                raise ValueError(
+                    f"{name} must be (low, high) with 0 <= low <= high, got {getattr(self, name)}"
+                )
         if self.rx_buffer < 2 or self.planner_blocks < 1:
             raise ValueError(
                 f"rx_buffer must be >= 2 bytes and planner_blocks >= 1, got {self.rx_buffer} and "
@@ -261,22 +262,57 @@ _REALTIME = frozenset(b[0] for b in (STATUS_QUERY, FEED_HOLD, CYCLE_START, SOFT_
 _END_OF_LINE = frozenset(b"\r\n")
 _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)")
 #: The G commands 1.1h knows, and those this emulator runs; a jog takes only G20/21, G53, G90/91.
-_G_KNOWN = frozenset({0, 1, 2, 3, 4, 10, 17, 18, 19, 20, 21, 28, 30, 38, 40, 43, 49, 53, 54, 55,
-                      56, 57, 58, 59, 61, 80, 90, 91, 92, 93, 94})  # fmt: skip
+_G_KNOWN = frozenset(
+    {0, 1, 2, 3, 4, 10, 17, 18, 19, 20, 21, 28, 30, 38, 40, 43, 49}
+    | {53, 54, 55, 56, 57, 58, 59, 61, 80, 90, 91, 92, 93, 94}
+)
 _G_RUN = frozenset({0, 1, 17, 20, 21, 53, 54, 90, 91, 94})
 _G_JOG = frozenset({20, 21, 53, 90, 91})
-_G_GROUPS = {0: "motion", 1: "motion", 17: "plane", 20: "units", 21: "units", 53: "non-modal",
-             54: "coordinates", 90: "distance", 91: "distance", 94: "feed mode"}  # fmt: skip
+_G_GROUPS = {
+    0: "motion",
+    1: "motion",
+    17: "plane",
+    20: "units",
+    21: "units",
+    53: "non-modal",
+    54: "coordinates",
+    90: "distance",
+    91: "distance",
+    94: "feed mode",
+}
 #: M commands: spindle and coolant (accepted, nothing to drive) and program flow.
 _M_KNOWN = frozenset({0, 1, 2, 3, 4, 5, 7, 8, 9, 30})
 #: Value words 1.1h knows besides the axes; those a jog or this emulator's G-code never uses are
 #: unused words (error:36).
 _VALUE_LETTERS = frozenset("FIJKLNPRST")
 #: $-settings 1.1h has besides the per-axis ones, with their stock values.
-_GLOBAL_SETTINGS = {0: 10, 1: 25, 2: 0, 3: 0, 4: 0, 5: 0, 6: 0, 10: 1, 11: 0.010, 12: 0.002, 13: 0,
-                    20: 0, 21: 0, 22: 0, 23: 0, 24: 25.0, 25: 500.0, 26: 250, 27: 1.0, 30: 1000,
-                    31: 0, 32: 0}  # fmt: skip
+_GLOBAL_SETTINGS = {
+    0: 10,
+    1: 25,
+    2: 0,
+    3: 0,
+    4: 0,
+    5: 0,
+    6: 0,
+    10: 1,
+    11: 0.010,
+    12: 0.002,
+    13: 0,
+    20: 0,
+    21: 0,
+    22: 0,
+    23: 0,
+    24: 25.0,
+    25: 500.0,
+    26: 250,
+    27: 1.0,
+    30: 1000,
+    31: 0,
+    32: 0,
+}
 _FLOAT_SETTINGS = frozenset({11, 12, 24, 25, 27})
+#: The per-axis $-settings: the first axis's number, and the MachineSettings field they hold.
+_AXIS_SETTINGS = {100: "steps_per_unit", 110: "max_rate", 120: "acceleration", 130: "max_travel"}
 _BUSY_STATES = frozenset({"Run", "Hold", "Jog"})
 
 
@@ -420,8 +456,9 @@ class GrblMachine:
         self._lines_answered = 0
         self._numbers: dict[int, float] = dict(_GLOBAL_SETTINGS)
         s = self.settings
-        self._numbers.update({10: s.report_mask, 11: s.junction_deviation,
-                              20: int(s.soft_limits), 22: int(s.homing)})  # fmt: skip
+        self._numbers.update(
+            {10: s.report_mask, 11: s.junction_deviation, 20: int(s.soft_limits), 22: int(s.homing)}
+        )
         #: $N0, $N1 (more if the settings give more): stored as GRBL reads them.
         self._startup = [*(b.replace(" ", "").upper() for b in s.startup_blocks), "", ""]
         self._startup = self._startup[: max(2, len(s.startup_blocks))]
@@ -829,8 +866,9 @@ class GrblMachine:
         if line == "$#":
             zeros = ",".join(["0.000"] * len(self.axes))
             names = ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92")
-            return _Parsed(output=[f"[{name}:{zeros}]" for name in names]
-                           + ["[TLO:0.000]", f"[PRB:{zeros}:0]"])  # fmt: skip
+            return _Parsed(
+                output=[f"[{name}:{zeros}]" for name in names] + ["[TLO:0.000]", f"[PRB:{zeros}:0]"]
+            )
         if line == "$H":
             if not self.settings.homing:
                 return _error(5)
@@ -874,9 +912,8 @@ class GrblMachine:
         for key, value in self._numbers.items():
             text = f"{value:.3f}" if key in _FLOAT_SETTINGS else f"{value:.0f}"
             lines.append(f"${key}={text}")
-        s = self.settings
-        for base, values in ((100, s.steps_per_unit), (110, s.max_rate), (120, s.acceleration),
-                             (130, s.max_travel)):  # fmt: skip
+        for base, field in _AXIS_SETTINGS.items():
+            values = getattr(self.settings, field)
             lines += [f"${base + i}={v:.3f}" for i, v in enumerate(values)]
         return lines
 
@@ -893,15 +930,13 @@ class GrblMachine:
         if number < 0:
             return _error(4)
         n, s = len(self.axes), self.settings
-        axis_fields = {100: "steps_per_unit", 110: "max_rate", 120: "acceleration",
-                       130: "max_travel"}  # fmt: skip
         base, axis = key - key % 10, key % 10
-        if base in axis_fields and axis < n:
+        if base in _AXIS_SETTINGS and axis < n:
             if number == 0 and base != 130:
                 return _error(4)  # the emulator divides by these
-            values = list(getattr(s, axis_fields[base]))
+            values = list(getattr(s, _AXIS_SETTINGS[base]))
             values[axis] = number
-            setattr(s, axis_fields[base], tuple(values))
+            setattr(s, _AXIS_SETTINGS[base], tuple(values))
             self._exit = None
         elif key in self._numbers:
             self._numbers[key] = number
@@ -1018,12 +1053,11 @@ class GrblMachine:
 
     def _target(self, values: dict[str, float], scale: float, absolute: bool) -> list[float]:
         """Machine target of a block's axis words (no work offsets: G54 is zero)."""
-        return [
-            values[a] * scale if a in values and absolute
-            else self._gc_position[i] + values[a] * scale if a in values
-            else self._gc_position[i]
-            for i, a in enumerate(self.axes)
-        ]  # fmt: skip
+        target = list(self._gc_position)
+        for i, a in enumerate(self.axes):
+            if a in values:
+                target[i] = values[a] * scale if absolute else target[i] + values[a] * scale
+        return target
 
     def _outside(self, target: list[float] | tuple[float, ...]) -> bool:
         """Whether a target lies beyond the soft limits: 0 to $13x, the pan -$13x to $13x."""

@@ -180,9 +180,12 @@ class GantryBackend(Backend):
         self.link: GrblLink | None = None
         try:
             self.link = GrblLink(
-                port, self.config.serial, on_fault=self._halt, on_status=self._status_seen,
+                port,
+                self.config.serial,
+                on_fault=self._halt,
+                on_status=self._status_seen,
                 on_answer=self._answered,
-            )  # fmt: skip
+            )
             self._connect()
             self._watchdog = threading.Thread(target=self._watch, name="gantry-watchdog")
             self._watchdog.daemon = True
@@ -257,32 +260,32 @@ class GantryBackend(Backend):
         would refuse moves)."""
         for key, axis, what, need, have, unit in self._shortfalls():
             log.warning(
-                "gantry: $%d (%s %s) is %g %s but the controller needs %g: the head will lag "
-                "the controller", key, axis, what, have, unit, need
-            )  # fmt: skip
+                f"gantry: ${key} ({axis} {what}) is {have:g} {unit} but the controller needs "
+                f"{need:g}: the head will lag the controller"
+            )
         settings = self.machine_settings
         blocks, jogs = self.planner_blocks, self.config.motion.jogs_per_step
         if blocks is not None and blocks < 2 * jogs:
             log.warning(
-                "gantry: the planner holds %d blocks ($I) but a timestep queued ahead of the one "
-                "running needs %d (twice motion.jogs_per_step = %d): jogs will wait for room and "
-                "the head lag", blocks, 2 * jogs, jogs
-            )  # fmt: skip
+                f"gantry: the planner holds {blocks} blocks ($I) but a timestep queued ahead of "
+                f"the one running needs {2 * jogs} (twice motion.jogs_per_step = {jogs}): jogs "
+                "will wait for room and the head lag"
+            )
         decel = self._top_speed_stop()
         if decel > STOPPING_MARGIN:
+            stopped = self.config.motion.watchdog + decel
             log.warning(
-                "gantry: the head takes %.3f s to stop from the robot's top speed at the "
-                "machine's accelerations ($120..): the watchdog stops it %.2f s after the last "
-                "step's jogs, not within %g s", decel, self.config.motion.watchdog + decel,
-                WATCHDOG_LIMIT,
-            )  # fmt: skip
-        for axis, key, (low, high) in (("X", 130, self.config.travel.x),
-                                       ("Y", 131, self.config.travel.y)):  # fmt: skip
+                f"gantry: the head takes {decel:.3f} s to stop from the robot's top speed at the "
+                f"machine's accelerations ($120..): the watchdog stops it {stopped:.2f} s after "
+                f"the last step's jogs, not within {WATCHDOG_LIMIT:g} s"
+            )
+        travel = self.config.travel
+        for axis, key, (low, high) in (("x", 130, travel.x), ("y", 131, travel.y)):
             if key in settings and high - low > settings[key] + 1e-6:
                 log.warning(
-                    "gantry: travel.%s spans %g mm but the machine's $%d max travel is %g mm",
-                    axis.lower(), high - low, key, settings[key],
-                )  # fmt: skip
+                    f"gantry: travel.{axis} spans {high - low:g} mm but the machine's ${key} max "
+                    f"travel is {settings[key]:g} mm"
+                )
 
     def _shortfalls(self) -> list[tuple[int, str, str, float, float, str]]:
         """The device's rate and acceleration settings that fall short of the controller's
@@ -509,8 +512,8 @@ class GantryBackend(Backend):
         """Seconds the head takes to stop from the robot's top speed and turn rate at the
         machine's accelerations ($120..), where they are known."""
         m, w, found = self.config.mapping, self.world, self.machine_settings
-        speeds = {0: w.top_speed * m.scale, 1: w.top_speed * m.scale,
-                  self._pan_index: math.degrees(2.0 * w.top_speed / w.wheel_base)}  # fmt: skip
+        speed, turn = w.top_speed * m.scale, math.degrees(2.0 * w.top_speed / w.wheel_base)
+        speeds = {0: speed, 1: speed, self._pan_index: turn}
         times = [v / found[120 + i] for i, v in speeds.items() if found.get(120 + i, 0) > 0]
         return max(times, default=0.0)
 

@@ -139,9 +139,12 @@ class GrblLink:
         """Soft-reset the device to learn its state; its first status report."""
         s = self.settings
         self.write(protocol.SOFT_RESET)
-        self.wait(lambda: self._banners > 0, s.banner_timeout,
-                  f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
-                  f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
+        self.wait(
+            lambda: self._banners > 0,
+            s.banner_timeout,
+            f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
+            f"reset: is a GRBL device at {s.baud} baud on this port?",
+        )
         # Let the reset's output (ALARM:3, messages, a banner that crossed our reset) settle.
         self._settle()
         with self.cond:  # answers to lines sent before we came are not ours
@@ -217,9 +220,9 @@ class GrblLink:
         rx = self.build.rx_buffer
         if rx is not None and rx != self.settings.rx_buffer:
             log.info(
-                "gantry: the device's RX buffer is %d bytes ($I), not serial.rx_buffer = %d: "
-                "using the device's", rx, self.settings.rx_buffer
-            )  # fmt: skip
+                f"gantry: the device's RX buffer is {rx} bytes ($I), not serial.rx_buffer = "
+                f"{self.settings.rx_buffer}: using the device's"
+            )
         if rx is not None:
             with self.cond:
                 self._counter = protocol.CharacterCounter(rx)
@@ -454,9 +457,12 @@ class GrblLink:
         asked = time.monotonic()
         self.write(protocol.STATUS_QUERY)
         timeout = self.settings.answer_timeout if timeout is None else timeout
-        self.wait(lambda: self.status_time >= asked, timeout,
-                  f"no status report from the gantry on {self.port} within {timeout:g} s",
-                  faults=faults)  # fmt: skip
+        self.wait(
+            lambda: self.status_time >= asked,
+            timeout,
+            f"no status report from the gantry on {self.port} within {timeout:g} s",
+            faults=faults,
+        )
         return self.status
 
     # Resets.
