@@ -20,6 +20,7 @@ from sagabot.hal.gantry.config import SerialParams
 from sagabot.hal.gantry.framegrab import FrameGrabber
 from sagabot.hal.gantry.protocol import (
     ALARMS,
+    BAUD,
     ERRORS,
     JOG_CANCEL,
     SOFT_RESET,
@@ -89,7 +90,7 @@ def test_a_device_in_alarm_is_unlocked_or_homed_only_as_configured(action, comma
 def test_a_lost_position_is_never_just_unlocked():
     """Reset while moving (ALARM:3) loses the position: unlocking is not enough, homing is."""
     with emulated_gantry() as (emulator, camera):
-        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link = serial.Serial(emulator.port, BAUD, timeout=1)
         link.write(b"$J=G91 X100 F1000\n")
         time.sleep(0.2)
         link.close()
@@ -103,7 +104,7 @@ def test_a_reconnect_after_an_earlier_alarm_3_needs_homing_or_an_explicit_unlock
     cause after a reset, so the next connection sees only a lock of unknown cause: refused as
     needing homing by default, unlocked only when asked, with a warning."""
     with emulated_gantry() as (emulator, camera):
-        link = serial.Serial(emulator.port, 115200, timeout=1)
+        link = serial.Serial(emulator.port, BAUD, timeout=1)
         link.write(b"$J=G91 X100 F1000\n")
         time.sleep(0.2)
         link.write(SOFT_RESET)  # the earlier session's reset: ALARM:3
@@ -591,19 +592,26 @@ def test_the_frame_grabber_on_the_emulated_camera_never_repeats_and_recovers(rig
 def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
     """The device's $110.. rates, $120.. accelerations and $130.. travel are read at connect and
     checked against the configuration and what the controller needs."""
-    slow = MachineSettings(start=CENTRE, max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
-                           acceleration=(300.0, 1500.0, 200.0, 30000.0),
-                           max_travel=(300.0, 400.0, 100.0, 1e9))  # fmt: skip
+    slow = MachineSettings(
+        start=CENTRE,
+        max_rate=(1800.0, 6000.0, 1000.0, 36000.0),
+        acceleration=(300.0, 1500.0, 200.0, 30000.0),
+        max_travel=(300.0, 400.0, 100.0, 1e9),
+    )
     with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
         assert robot.machine_settings[110] == 1800.0
     warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert any("$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w
-               for w in warnings), warnings  # fmt: skip
+    assert any(
+        "$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w for w in warnings
+    ), warnings
     # 45 mm/s at 300 mm/s^2: 0.15 s to stop, after the watchdog's 0.15 s.
-    assert any("takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w
-               for w in warnings), warnings  # fmt: skip
-    assert any("$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w
-               for w in warnings), warnings  # fmt: skip
-    assert any("travel.x spans 400 mm but the machine's $130 max travel is 300" in w
-               for w in warnings), warnings  # fmt: skip
+    assert any(
+        "takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w for w in warnings
+    ), warnings
+    assert any(
+        "$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w for w in warnings
+    ), warnings
+    assert any(
+        "travel.x spans 400 mm but the machine's $130 max travel is 300" in w for w in warnings
+    ), warnings
     assert not any("$111" in w for w in warnings)

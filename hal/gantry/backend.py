@@ -83,6 +83,18 @@ PAN_UNWIND = 4 * math.pi
 _POLL_LEAD = 0.02
 #: Seconds between checks for a device fault while waiting for a camera frame.
 _FRAME_SLICE = 0.05
+#: The shortest frame wait, seconds: the last slice of camera_timeout still asks the grabber.
+_MIN_FRAME_WAIT = 1e-3
+#: Seconds connect waits at least for the camera's first frame: a grabber given to the backend
+#: may still be opening its source (as long as the frame grabber's own open timeout).
+FIRST_FRAME_TIMEOUT = 3.0
+#: A reset move may take twice its time at the feeds and this many seconds more (acceleration,
+#: a machine slower than its settings) before HalTimeout.
+MOVE_SLACK = 2.0
+#: Seconds between status polls while a reset move runs to its start pose.
+_MOVE_POLL = 0.02
+#: Seconds close() waits for the watchdog's thread to end (it wakes every _POLL).
+_JOIN_TIMEOUT = 1.0
 
 
 class GantryBackend(Backend):
@@ -168,9 +180,12 @@ class GantryBackend(Backend):
         self.link: GrblLink | None = None
         try:
             self.link = GrblLink(
-                port, self.config.serial, on_fault=self._halt, on_status=self._status_seen,
+                port,
+                self.config.serial,
+                on_fault=self._halt,
+                on_status=self._status_seen,
                 on_answer=self._answered,
-            )  # fmt: skip
+            )
             self._connect()
             self._watchdog = threading.Thread(target=self._watch, name="gantry-watchdog")
             self._watchdog.daemon = True
@@ -245,32 +260,32 @@ class GantryBackend(Backend):
         would refuse moves)."""
         for key, axis, what, need, have, unit in self._shortfalls():
             log.warning(
-                "gantry: $%d (%s %s) is %g %s but the controller needs %g: the head will lag "
-                "the controller", key, axis, what, have, unit, need
-            )  # fmt: skip
+                f"gantry: ${key} ({axis} {what}) is {have:g} {unit} but the controller needs "
+                f"{need:g}: the head will lag the controller"
+            )
         settings = self.machine_settings
         blocks, jogs = self.planner_blocks, self.config.motion.jogs_per_step
         if blocks is not None and blocks < 2 * jogs:
             log.warning(
-                "gantry: the planner holds %d blocks ($I) but a timestep queued ahead of the one "
-                "running needs %d (twice motion.jogs_per_step = %d): jogs will wait for room and "
-                "the head lag", blocks, 2 * jogs, jogs
-            )  # fmt: skip
+                f"gantry: the planner holds {blocks} blocks ($I) but a timestep queued ahead of "
+                f"the one running needs {2 * jogs} (twice motion.jogs_per_step = {jogs}): jogs "
+                "will wait for room and the head lag"
+            )
         decel = self._top_speed_stop()
         if decel > STOPPING_MARGIN:
+            stopped = self.config.motion.watchdog + decel
             log.warning(
-                "gantry: the head takes %.3f s to stop from the robot's top speed at the "
-                "machine's accelerations ($120..): the watchdog stops it %.2f s after the last "
-                "step's jogs, not within %g s", decel, self.config.motion.watchdog + decel,
-                WATCHDOG_LIMIT,
-            )  # fmt: skip
-        for axis, key, (low, high) in (("X", 130, self.config.travel.x),
-                                       ("Y", 131, self.config.travel.y)):  # fmt: skip
+                f"gantry: the head takes {decel:.3f} s to stop from the robot's top speed at the "
+                f"machine's accelerations ($120..): the watchdog stops it {stopped:.2f} s after "
+                f"the last step's jogs, not within {WATCHDOG_LIMIT:g} s"
+            )
+        travel = self.config.travel
+        for axis, key, (low, high) in (("x", 130, travel.x), ("y", 131, travel.y)):
             if key in settings and high - low > settings[key] + 1e-6:
                 log.warning(
-                    "gantry: travel.%s spans %g mm but the machine's $%d max travel is %g mm",
-                    axis.lower(), high - low, key, settings[key],
-                )  # fmt: skip
+                    f"gantry: travel.{axis} spans {high - low:g} mm but the machine's ${key} max "
+                    f"travel is {settings[key]:g} mm"
+                )
 
     def _shortfalls(self) -> list[tuple[int, str, str, float, float, str]]:
         """The device's rate and acceleration settings that fall short of the controller's
@@ -304,7 +319,7 @@ class GantryBackend(Backend):
         else:
             self._grabber = FrameGrabber(camera, read_timeout=self.camera_timeout)
             self._owns_grabber = True
-        frame = self._grabber.read(timeout=max(self.camera_timeout, 3.0))
+        frame = self._grabber.read(timeout=max(self.camera_timeout, FIRST_FRAME_TIMEOUT))
         self._check_frame(frame)
 
     def _check_frame(self, frame: Frame) -> None:
@@ -497,8 +512,8 @@ class GantryBackend(Backend):
         """Seconds the head takes to stop from the robot's top speed and turn rate at the
         machine's accelerations ($120..), where they are known."""
         m, w, found = self.config.mapping, self.world, self.machine_settings
-        speeds = {0: w.top_speed * m.scale, 1: w.top_speed * m.scale,
-                  self._pan_index: math.degrees(2.0 * w.top_speed / w.wheel_base)}  # fmt: skip
+        speed, turn = w.top_speed * m.scale, math.degrees(2.0 * w.top_speed / w.wheel_base)
+        speeds = {0: speed, 1: speed, self._pan_index: turn}
         times = [v / found[120 + i] for i, v in speeds.items() if found.get(120 + i, 0) > 0]
         return max(times, default=0.0)
 
@@ -556,16 +571,17 @@ class GantryBackend(Backend):
         if xy > ARRIVED or da > ARRIVED:
             pan = self.config.mapping.pan_axis
             self.link.send(protocol.jog_to(*target, feed=feed, pan_axis=pan))
-            deadline = time.monotonic() + 2.0 * seconds + 2.0
+            allowed = 2.0 * seconds + MOVE_SLACK
+            deadline = time.monotonic() + allowed
             while np.abs(self._measured(max_age=0.0) - target).max() > ARRIVED or (
                 self.link.status.state != "Idle"
             ):
                 if time.monotonic() > deadline:
                     raise HalTimeout(
                         f"the gantry did not reach the start pose {list(pose)} within "
-                        f"{2.0 * seconds + 2.0:.1f} s"
+                        f"{allowed:.1f} s"
                     )
-                time.sleep(0.02)
+                time.sleep(_MOVE_POLL)
         self._commanded = pose.copy()
         self._heading = heading
         self._target = target
@@ -712,10 +728,9 @@ class GantryBackend(Backend):
         while True:
             self._raise_fault()
             left = deadline - time.monotonic()
+            wait = min(max(left, _MIN_FRAME_WAIT), _FRAME_SLICE)
             try:
-                frame = self._grabber.read(
-                    timeout=min(max(left, 1e-3), _FRAME_SLICE), newer_than=self._frame_index
-                )
+                frame = self._grabber.read(timeout=wait, newer_than=self._frame_index)
             except HalTimeout as error:
                 if left > _FRAME_SLICE:
                     continue
@@ -777,7 +792,7 @@ class GantryBackend(Backend):
         self._threads_stop.set()
         thread = self._watchdog
         if thread is not None and thread is not threading.current_thread():
-            thread.join(timeout=1.0)
+            thread.join(timeout=_JOIN_TIMEOUT)
         if self.link is not None:
             self.link.close()
         if self._grabber is not None and self._owns_grabber:

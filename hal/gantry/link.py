@@ -48,6 +48,12 @@ POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
 RESET_TRIES = 3
 #: Seconds a check of a stuck line waits for a status report.
 _CHECK_POLL = 0.2
+#: A wait sleeps at most this long between looks at its deadline and the reader's progress,
+#: and at least _WAIT_FLOOR (no spinning while a reader past the deadline drains), seconds.
+_WAIT_SLICE = 0.05
+_WAIT_FLOOR = 0.005
+#: Seconds close() waits for the reader thread to end (it wakes every POLL).
+_JOIN_TIMEOUT = 1.0
 
 
 class GrblLink:
@@ -124,7 +130,7 @@ class GrblLink:
         """Stop the reader and close the port; never raises."""
         self._stop.set()
         if self._reader is not None and self._reader is not threading.current_thread():
-            self._reader.join(timeout=1.0)
+            self._reader.join(timeout=_JOIN_TIMEOUT)
         with contextlib.suppress(serial.SerialException, OSError):
             self._serial.close()
 
@@ -133,9 +139,12 @@ class GrblLink:
         """Soft-reset the device to learn its state; its first status report."""
         s = self.settings
         self.write(protocol.SOFT_RESET)
-        self.wait(lambda: self._banners > 0, s.banner_timeout,
-                  f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
-                  f"reset: is a GRBL device at {s.baud} baud on this port?")  # fmt: skip
+        self.wait(
+            lambda: self._banners > 0,
+            s.banner_timeout,
+            f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
+            f"reset: is a GRBL device at {s.baud} baud on this port?",
+        )
         # Let the reset's output (ALARM:3, messages, a banner that crossed our reset) settle.
         self._settle()
         with self.cond:  # answers to lines sent before we came are not ours
@@ -211,9 +220,9 @@ class GrblLink:
         rx = self.build.rx_buffer
         if rx is not None and rx != self.settings.rx_buffer:
             log.info(
-                "gantry: the device's RX buffer is %d bytes ($I), not serial.rx_buffer = %d: "
-                "using the device's", rx, self.settings.rx_buffer
-            )  # fmt: skip
+                f"gantry: the device's RX buffer is {rx} bytes ($I), not serial.rx_buffer = "
+                f"{self.settings.rx_buffer}: using the device's"
+            )
         if rx is not None:
             with self.cond:
                 self._counter = protocol.CharacterCounter(rx)
@@ -371,7 +380,7 @@ class GrblLink:
                     return
                 if self._overdue(deadline, message):
                     raise HalTimeout(message)
-                self.cond.wait(min(max(deadline - time.monotonic(), 0.005), 0.05))
+                self.cond.wait(min(max(deadline - time.monotonic(), _WAIT_FLOOR), _WAIT_SLICE))
 
     def _overdue(self, deadline: float, message: str) -> bool:
         """Whether a wait with this deadline has timed out: the deadline has passed and the
@@ -448,9 +457,12 @@ class GrblLink:
         asked = time.monotonic()
         self.write(protocol.STATUS_QUERY)
         timeout = self.settings.answer_timeout if timeout is None else timeout
-        self.wait(lambda: self.status_time >= asked, timeout,
-                  f"no status report from the gantry on {self.port} within {timeout:g} s",
-                  faults=faults)  # fmt: skip
+        self.wait(
+            lambda: self.status_time >= asked,
+            timeout,
+            f"no status report from the gantry on {self.port} within {timeout:g} s",
+            faults=faults,
+        )
         return self.status
 
     # Resets.
