@@ -387,9 +387,15 @@ class TrialRenderer:
         ahead = ROBOT_RADIUS * np.array([math.cos(pose[2]), math.sin(pose[2])])
         tail, tip = self._fixed(np.stack([pose[:2] - ahead, pose[:2] + ahead]))
         cv2.arrowedLine(
-            image, tuple(int(v) for v in tail), tuple(int(v) for v in tip), ARROW_BGR,
-            self._width(ARROW_WIDTH), cv2.LINE_AA, _SHIFT, ARROW_HEAD,
-        )  # fmt: skip
+            image,
+            tuple(int(v) for v in tail),
+            tuple(int(v) for v in tip),
+            ARROW_BGR,
+            self._width(ARROW_WIDTH),
+            cv2.LINE_AA,
+            _SHIFT,
+            ARROW_HEAD,
+        )
 
     def _draw_inset(self, image: np.ndarray, index: int) -> None:
         font_scale = INSET_FONT * self.size
@@ -404,16 +410,28 @@ class TrialRenderer:
             text = f"{side} {level}/{eyes.SAMPLES}"
             (_, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, font_scale, thickness)
             cv2.putText(
-                image, text, (x0 + (sx0 - x0) // 2, y1 - max(1, th // 3)),
-                cv2.FONT_HERSHEY_SIMPLEX, font_scale, INSET_TEXT_BGR, thickness, cv2.LINE_AA,
-            )  # fmt: skip
+                image,
+                text,
+                (x0 + (sx0 - x0) // 2, y1 - max(1, th // 3)),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                font_scale,
+                INSET_TEXT_BGR,
+                thickness,
+                cv2.LINE_AA,
+            )
         # The time goes in the bottom-left corner, which the arena circle also leaves free.
         text = f"t={self._times[index]:.1f}s"
         margin = round(INSET_MARGIN * self.size)
         cv2.putText(
-            image, text, (margin, self.size - 1 - margin), cv2.FONT_HERSHEY_SIMPLEX,
-            font_scale, INSET_TEXT_BGR, thickness, cv2.LINE_AA,
-        )  # fmt: skip
+            image,
+            text,
+            (margin, self.size - 1 - margin),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            font_scale,
+            INSET_TEXT_BGR,
+            thickness,
+            cv2.LINE_AA,
+        )
 
 
 def _inset_panels(size: int) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int]]:

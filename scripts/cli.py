@@ -69,7 +69,7 @@ def _evolve(args: argparse.Namespace) -> int:
             ("run.seed", args.seed),
         ):
             if value is not None:
-                overrides[key] = value  # fmt: skip
+                overrides[key] = value
         out = args.out or "runs/evolve"
         config = load_config(args.config, overrides)
         refuse_existing_run(out)
