@@ -15,10 +15,10 @@ never on how the robots are split into batches or workers.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
+from sagabot.files.config import is_int, is_number
 from sagabot.model.noise import robot_keys
 from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
 
@@ -42,10 +42,8 @@ class FitnessParams:
     nothing beyond half a unit from the centre."""
 
     def __post_init__(self) -> None:
-        s = self.s
-        number = isinstance(s, int | float) and not isinstance(s, bool)
-        if not (number and math.isfinite(s) and s > 0):
-            raise ValueError(f"s must be a positive number, got {s!r}")
+        if not (is_number(self.s) and self.s > 0):
+            raise ValueError(f"s must be a positive number, got {self.s!r}")
         if not isinstance(self.normalised, bool):
             raise ValueError(f"normalised must be true or false, got {self.normalised!r}")
 
@@ -67,7 +65,7 @@ class TrialParams:
     def __post_init__(self) -> None:
         for name in ("trials", "steps"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         low, high = WALL_HEIGHT_RANGE
         heights = list(self.wall_range) + ([] if self.wall_height is None else [self.wall_height])

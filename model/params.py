@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from sagabot.files.config import is_int, is_number
+
 # *paper*: the robot and the arena.
 ROBOT_RADIUS = 2.0
 ROBOT_HEIGHT = 4.0
@@ -85,21 +87,15 @@ class WorldParams:
         )
         for name in positive:
             value = getattr(self, name)
-            if isinstance(value, bool) or not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
-            ):
+            if not (is_number(value) and value > 0):
                 raise ValueError(f"WorldParams.{name} must be a positive number, got {value!r}")
-        if isinstance(self.substeps, bool) or not (
-            isinstance(self.substeps, int) and self.substeps >= 1
-        ):
+        if not (is_int(self.substeps) and self.substeps >= 1):
             raise ValueError(f"WorldParams.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and 0 <= value <= 1):
+            if not (is_number(value) and 0 <= value <= 1):
                 raise ValueError(f"WorldParams.{name} must be in [0, 1], got {value!r}")
-        if isinstance(self.wall_segments, bool) or not (
-            isinstance(self.wall_segments, int) and self.wall_segments >= 16
-        ):
+        if not (is_int(self.wall_segments) and self.wall_segments >= 16):
             raise ValueError(
                 f"WorldParams.wall_segments must be an integer >= 16, got {self.wall_segments!r}"
             )

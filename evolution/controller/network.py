@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sagabot.files.config import is_int, is_number
 from sagabot.hal.api import TACTILE_ORDER
 from sagabot.model import noise
 
@@ -75,20 +76,16 @@ class NetworkParams:
     def __post_init__(self) -> None:
         for name in ("excitatory_weight", "inhibitory_weight", "noise", "inhibit_threshold"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+            if not is_number(value) or value < 0:
                 raise ValueError(f"NetworkParams.{name} must be a number >= 0, got {value!r}")
-        if (
-            isinstance(self.veto_threshold, bool)
-            or not isinstance(self.veto_threshold, int | float)
-            or self.veto_threshold < 0
-        ):
+        if not is_number(self.veto_threshold) or self.veto_threshold < 0:
             raise ValueError(
                 "NetworkParams.veto_threshold must be a number >= 0 (below 0 every unit is "
                 f"always vetoed), got {self.veto_threshold!r}"
             )
         for name in ("delay", "slices_per_step"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"NetworkParams.{name} must be an integer >= 1, got {value!r}")
 
 

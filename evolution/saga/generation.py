@@ -21,6 +21,7 @@ from sagabot.evolution.controller.genotype import EYE_BITS, Genotype, decode_net
 from sagabot.evolution.saga.crossover import TOKEN_BITS, one_point_crossover, saga_crossover
 from sagabot.evolution.saga.mutation import FLIPS_PER_GENOTYPE, mutate_bits, per_genotype_rate
 from sagabot.evolution.saga.selection import PRESSURE, select_parents
+from sagabot.files.config import is_int
 
 POPULATION = 60
 ELITE = 1
@@ -51,7 +52,7 @@ class SagaParams:
     def __post_init__(self) -> None:
         for name, low in (("population", 2), ("token_bits", 1), ("min_bits", 1)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            if not is_int(value) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
         if not self.flips_per_genotype >= 0:
             raise ValueError(f"flips_per_genotype must be >= 0, got {self.flips_per_genotype}")
