@@ -1,4 +1,5 @@
-"""Shared set-up. Headless rendering needs MUJOCO_GL set before mujoco is imported. Ctrl-C is
+"""Shared set-up. Headless rendering needs MUJOCO_GL set before mujoco is imported: the sagabot
+package sets it, and so does this file, for test modules that import mujoco first. Ctrl-C is
 Python's KeyboardInterrupt in the test process and, through it, in the processes the tests
 start, even where the suite was started with SIGINT ignored (a shell runs background jobs so,
 and CI runners often start that way): the tests of Ctrl-C handling send it on purpose. The HAL

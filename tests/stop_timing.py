@@ -10,10 +10,7 @@ whose X and Y are a third of the speed the controller asks (queued motion builds
 from __future__ import annotations
 
 import argparse
-import os
 import time
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 

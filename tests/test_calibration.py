@@ -10,10 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import re
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; no display in CI
 
 import numpy as np
 import pytest

@@ -6,9 +6,6 @@ These render for real: MUJOCO_GL must name a working OpenGL backend (egl when he
 from __future__ import annotations
 
 import math
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; no display in CI
 
 import mujoco
 import numpy as np
