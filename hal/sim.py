@@ -76,7 +76,7 @@ class SimBackend(Backend):
 
     def recorder(self, robot: int = 0) -> TrialRecorder:
         """A recorder of robot ``robot``'s full state, step by step, to render the trial later
-        (``model.render.write_trial_video``): what only a simulation can offer."""
+        (``sagabot.model.render.write_trial_video``): what only a simulation can offer."""
         from sagabot.model.render import TrialRecorder
 
         self._check_open()

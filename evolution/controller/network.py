@@ -16,8 +16,8 @@ unit 11), 12 onward the hidden units. Input units may receive links too.
 
 :class:`NetworkBatch` steps N differently sized networks at once (N = population x trials): links
 are padded to the longest network and masked, so one time-slice is a handful of numpy calls for
-all N, with no Python loop over networks. Noise is counter-based per robot (``model.noise``), so a
-network behaves the same in any batch.
+all N, with no Python loop over networks. Noise is counter-based per robot
+(``sagabot.model.noise``), so a network behaves the same in any batch.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ class NetworkBatch:
 
     Args:
       networks: N networks (the same object may repeat: one per trial of an individual).
-      keys: (N,) uint64 noise keys, one per robot (``model.noise.robot_keys``).
+      keys: (N,) uint64 noise keys, one per robot (``sagabot.model.noise.robot_keys``).
       params: the shared constants.
     """
 

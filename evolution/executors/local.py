@@ -1,5 +1,5 @@
 """Where evaluation runs: in this process, or split across a local process pool (on a Ray
-cluster: evolution/ray_executor.py).
+cluster: ray_cluster.py).
 
 Evaluation is the only heavy part of a generation. An executor takes the genotypes and their
 trial draws and returns the (P, T) scores; since every robot's noise is its own and the draws

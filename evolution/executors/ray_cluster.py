@@ -2,7 +2,7 @@
 this machine for a run alone, its token, and the errors that say what to fix when joining fails.
 
 Only genotypes (as bit strings), trial draws, the network and fitness constants and scores cross
-the wire; each actor builds its world once and keeps it (evolution/executor.py's
+the wire; each actor builds its world once and keeps it (executors/local.py's
 ``evaluate_chunk``).
 """
 

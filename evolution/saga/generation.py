@@ -1,7 +1,7 @@
 """One SAGA generation: from a scored population to the next one.
 
 Generational, with replacement: parents are drawn in pairs by linear rank (the best about twice
-as likely as the median, ``evolution.selection``); the best individual is carried over unchanged
+as likely as the median, ``saga/selection.py``); the best individual is carried over unchanged
 (elitism) and re-evaluated next generation with everyone else, since fitness is noisy. Each pair
 makes two children: SAGA crossover on the network chromosome (lengths change when the cuts
 differ), one-point crossover on the eye chromosome, then mutation of both (about one bit flip per
