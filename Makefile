@@ -5,7 +5,7 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-GL_PACKAGES := libegl1 libgl1-mesa-dri libopengl0
+GL_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test test-busy bench setup system

@@ -41,6 +41,9 @@ TRANSFER_ALONE_SIZE = (5.5, 5.0)
 ACTIVITY_WIDTH = 8.0
 ACTIVITY_ROW = 0.55
 ACTIVITY_MARGIN = 1.0
+#: One rφ panel, inches, and the colour of the (r, φ) no pose reaches.
+RPHI_PANEL = (6.5, 4.5)
+UNREACHABLE = "#d9c9a8"
 #: Trajectory arrows (the robot, every few timesteps): shaft width as a fraction of the axes.
 ARROW_WIDTH = 0.004
 _ARROW_STYLE = {
@@ -294,4 +297,158 @@ def plot_transfer(
         )
         ax.grid(alpha=0.3)
     figure.tight_layout()
+    return _save(figure, path)
+
+
+def plot_generalisation(
+    path: str | os.PathLike[str],
+    curves: dict[str, Sequence[dict[str, float]]],
+    *,
+    trained: float | None = None,
+) -> Path:
+    """Fitness against wall height, one colour per controller: the worst trial (solid) and the
+    mean (dashed) of ``curves[label]``'s ``{wall_height, worst, mean}`` points; ``trained``
+    marks the height the controllers evolved at."""
+    figure = Figure(figsize=CURVE_SIZE)
+    ax = figure.add_subplot()
+    for label, points in curves.items():
+        heights = [p["wall_height"] for p in points]
+        (line,) = ax.plot(heights, [p["worst"] for p in points], marker="o", ms=3, label=label)
+        ax.plot(heights, [p["mean"] for p in points], "--", color=line.get_color(), alpha=0.7)
+    if trained is not None:
+        ax.axvline(trained, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel("wall height (arena units)")
+    ax.set_ylabel("E: worst trial (solid), mean (dashed)")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def _rphi_axes(ax: Axes, r: np.ndarray, phi: np.ndarray, title: str) -> None:
+    """The paper's rφ axes: φ ("angle") across, r ("distance") up."""
+    ax.set_xlim(0, 2 * np.pi)
+    ax.set_ylim(r[0], r[-1])
+    ax.set_xticks(np.arange(5) * np.pi / 2, ["0", "π/2", "π", "3π/2", "2π"])
+    ax.set_xlabel("φ, angle from the radial line to the optical axis")
+    ax.set_ylabel("r, distance from the centre")
+    ax.set_title(title, fontsize=9)
+
+
+def _cell_edges(values: np.ndarray) -> np.ndarray:
+    """The edges of the cells centred on evenly spaced ``values``."""
+    step = values[1] - values[0]
+    return np.append(values - step / 2, values[-1] + step / 2)
+
+
+def _faint(ax: Axes, r: np.ndarray, phi: np.ndarray, values: np.ndarray) -> None:
+    """A photoreceptor's intensity, faint, as the background of a field or of paths."""
+    edges = (_cell_edges(phi), _cell_edges(r))
+    ax.pcolormesh(*edges, values, cmap="gray", vmin=0, vmax=1, alpha=0.35)
+
+
+def plot_rphi_intensity(
+    path: str | os.PathLike[str],
+    r: np.ndarray,
+    phi: np.ndarray,
+    maps: dict[str, np.ndarray],
+) -> Path:
+    """One panel per map (R, F) of a photoreceptor's value over its (r, φ): black 0, white 1
+    (as the paper's Figures 9 and 10); grey hatching where no pose puts the eye."""
+    figure = Figure(figsize=(RPHI_PANEL[0] * len(maps), RPHI_PANEL[1]), layout="constrained")
+    axes = figure.subplots(1, len(maps), squeeze=False)[0]
+    for ax, (title, values) in zip(axes, maps.items(), strict=True):
+        ax.set_facecolor(UNREACHABLE)
+        edges = (_cell_edges(phi), _cell_edges(r))
+        mesh = ax.pcolormesh(*edges, values, cmap="gray", vmin=0, vmax=1)
+        _rphi_axes(ax, r, phi, title)
+    figure.colorbar(mesh, ax=axes, shrink=0.8, label="photoreceptor value")
+    return _save(figure, path)
+
+
+def plot_rphi_regions(
+    path: str | os.PathLike[str],
+    r: np.ndarray,
+    phi: np.ndarray,
+    labels: np.ndarray,
+    pairs: np.ndarray,
+    *,
+    title: str,
+) -> Path:
+    """The left eye's (r, φ) coloured by the (left, right) input pair seen there (Figure 11):
+    the hue is the left value, the lightness the right value."""
+    figure = Figure(figsize=RPHI_PANEL, layout="constrained")
+    ax = figure.add_subplot()
+    ax.set_facecolor(UNREACHABLE)
+    colours = _pair_colours(pairs)
+    image = np.where(labels[..., None] >= 0, colours[np.maximum(labels, 0)], np.nan)
+    extent = (0, 2 * np.pi, r[0], r[-1])
+    ax.imshow(image, origin="lower", aspect="auto", interpolation="nearest", extent=extent)
+    _rphi_axes(ax, r, phi, f"{title}: {len(pairs)} regions")
+    return _save(figure, path)
+
+
+def _pair_colours(pairs: np.ndarray) -> np.ndarray:
+    """(K, 4) RGBA of each (left, right) pair: left as hue, right as value."""
+    from matplotlib.colors import hsv_to_rgb
+
+    hsv = np.column_stack([0.8 * pairs[:, 0], np.full(len(pairs), 0.75), 0.25 + 0.75 * pairs[:, 1]])
+    return np.column_stack([hsv_to_rgb(hsv), np.ones(len(pairs))])
+
+
+def plot_rphi_field(
+    path: str | os.PathLike[str],
+    r: np.ndarray,
+    phi: np.ndarray,
+    moves: np.ndarray,
+    attractors: np.ndarray,
+    background: np.ndarray,
+    *,
+    title: str,
+    every: int = 2,
+) -> Path:
+    """The predicted move from each grid point as an arrow (Figure 12), on the left eye's
+    intensity, attractors marked X."""
+    figure = Figure(figsize=RPHI_PANEL, layout="constrained")
+    ax = figure.add_subplot()
+    ax.set_facecolor(UNREACHABLE)
+    _faint(ax, r, phi, background)
+    rr, pp = np.meshgrid(r[::every], phi[::every], indexing="ij")
+    dr, dphi = moves[::every, ::every, 0], moves[::every, ::every, 1]
+    length = np.hypot(dr, dphi)
+    scale = np.where(length > 0, 1.0 / np.maximum(length, 1e-12), 0.0)
+    arrows = {"cmap": "viridis", "angles": "uv", "pivot": "mid", "width": 0.003, "headwidth": 3.0}
+    ax.quiver(pp, rr, dphi * scale, dr * scale, length, **arrows)
+    if len(attractors):
+        ax.plot(attractors[:, 1], attractors[:, 0], "x", color="red", ms=12, mew=3)
+    _rphi_axes(ax, r, phi, title)
+    return _save(figure, path)
+
+
+def plot_rphi_trajectories(
+    path: str | os.PathLike[str],
+    r: np.ndarray,
+    phi: np.ndarray,
+    trajectories: Sequence[np.ndarray],
+    background: np.ndarray,
+    attractors: np.ndarray,
+    *,
+    title: str,
+) -> Path:
+    """Simulated trials' paths in the left eye's (r, φ) (Figure 13), over its intensity; a
+    path that wraps round φ is broken there."""
+    figure = Figure(figsize=RPHI_PANEL, layout="constrained")
+    ax = figure.add_subplot()
+    ax.set_facecolor(UNREACHABLE)
+    _faint(ax, r, phi, background)
+    for k, path_rphi in enumerate(trajectories):
+        values = np.array(path_rphi, dtype=np.float64)
+        jumps = np.abs(np.diff(values[:, 1])) > np.pi
+        values = np.insert(values, np.flatnonzero(jumps) + 1, np.nan, axis=0)
+        ax.plot(values[:, 1], values[:, 0], color=f"C{k % 10}", lw=1.0)
+        ax.plot(path_rphi[0, 1], path_rphi[0, 0], "o", mfc="none", mec=f"C{k % 10}")
+    if len(attractors):
+        ax.plot(attractors[:, 1], attractors[:, 0], "x", color="red", ms=12, mew=3)
+    _rphi_axes(ax, r, phi, title)
     return _save(figure, path)

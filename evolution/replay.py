@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from sagabot.evolution.config import VARYING
-from sagabot.evolution.controller.batch import evolved
+from sagabot.evolution.controller.batch import from_networks
 from sagabot.evolution.figures import plot_activity, plot_trajectory
-from sagabot.evolution.source import load_genotype
+from sagabot.evolution.source import load_controller
 from sagabot.evolution.task import Task, TrialParams
 from sagabot.evolution.trial import TrialTrace, VideoFrames, run_trial
 from sagabot.hal.sim import SimBackend
@@ -45,14 +45,16 @@ def replay(
     (``out``/replay.webm), every trial's trajectory, and trial 0's activity figure. The trial
     length, network constants and fitness are the run's; ``wall_height`` (a height, or
     "varying") or ``conditions`` (default: the run's ``[trials]``) set the wall heights."""
-    genotype, config = load_genotype(source)
+    saved = load_controller(source)
+    config = saved.config
     conditions = conditions or config.trials
     if wall_height is not None:
         height = None if wall_height == VARYING else _height(wall_height)
         conditions = dataclasses.replace(conditions, wall_height=height)
     task = Task(dataclasses.replace(conditions, trials=trials), config.fitness)
     draws = task.draw(np.random.default_rng(seed), 1)
-    controller = evolved([genotype], draws.network_keys(), config.network, trials=trials)
+    keys = draws.network_keys()
+    controller = from_networks([saved.eyes], [saved.network], keys, config.network, trials=trials)
     frames = VideoFrames()
     out = Path(out)
     with SimBackend(trials) as robots:

@@ -1,5 +1,5 @@
 """Taking an evolved controller to another backend (the gantry) and comparing it with the
-simulator: the same genotype, from the same start pose, with the same network noise.
+simulator: the same controller, from the same start pose, with the same network noise.
 
 The trace (pose, sensors, motors, score and every unit's activity per control timestep) grows by
 one row per step, each written in one piece and flushed to the operating system at once, so a run
@@ -21,11 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sagabot.evolution.config import ExperimentConfig
-from sagabot.evolution.controller.batch import evolved
-from sagabot.evolution.controller.genotype import Genotype
+from sagabot.evolution.controller.batch import from_networks
 from sagabot.evolution.figures import plot_transfer, trajectory_distance
-from sagabot.evolution.source import load_genotype
+from sagabot.evolution.source import Saved, load_controller
 from sagabot.evolution.task import Task, TrialDraws, check_start
 from sagabot.evolution.trial import (
     EachStep,
@@ -96,8 +94,7 @@ class Transfer:
 
 def run_controller(
     backend: Backend,
-    genotype: Genotype,
-    config: ExperimentConfig,
+    saved: Saved,
     start: np.ndarray,
     steps: int,
     trace_path: str | os.PathLike[str],
@@ -107,11 +104,11 @@ def run_controller(
     on_step: Callable[[Step], None] | None = None,
     recorder: TraceRecorder | None = None,
 ) -> Transfer:
-    """Run ``genotype``'s controller on ``backend`` (one robot) from ``start`` for ``steps``
+    """Run the ``saved`` controller on ``backend`` (one robot) from ``start`` for ``steps``
     control timesteps, appending each step's row to the trace CSV ``trace_path`` as it ends.
 
     The network's noise comes from ``seed`` (as a trial's does in evaluation), so the same seed
-    gives the same noise on every backend; the scores are E's under ``config.fitness``. On any
+    gives the same noise on every backend; the scores are E's under its run's ``[fitness]``. On any
     exception the trace so far is kept (in the file, and in ``recorder`` if given) and the
     exception propagates (the backend has stopped its motors).
     """
@@ -119,9 +116,10 @@ def run_controller(
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
     if backend.n != 1:
         raise ValueError(f"a transfer runs one robot; the backend has {backend.n}")
+    config = saved.config
     task = Task(dataclasses.replace(config.trials, trials=1, steps=steps), config.fitness)
     draws = TrialDraws.single(start, wall_height, seed)
-    controller = evolved([genotype], draws.network_keys(), config.network)
+    controller = from_networks([saved.eyes], [saved.network], draws.network_keys(), config.network)
     path = Path(trace_path)
     # The header goes out first: a trace file even if the reset fails.
     with _appended_csv(path, trace_header(controller.unit_names)) as append_row:
@@ -173,7 +171,8 @@ def transfer(
     If the run on ``backend`` fails, the trace, plot and summary of the steps done are still
     written, then the error propagates.
     """
-    genotype, config = load_genotype(source)
+    saved = load_controller(source)
+    config = saved.config
     start = check_start(start)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -191,8 +190,7 @@ def transfer(
     try:
         made = run_controller(
             backend,
-            genotype,
-            config,
+            saved,
             start,
             steps,
             trace_path,
@@ -227,8 +225,7 @@ def transfer(
             height = wall_height if wall_height is not None else config.trials.wall_height
             sim_made = run_controller(
                 sim,
-                genotype,
-                config,
+                saved,
                 start,
                 steps,
                 out / "sim_trace.csv",

@@ -122,6 +122,55 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _analyse(args: argparse.Namespace) -> int:
+    from sagabot.evolution.analysis.analyse import analyse
+
+    if not Path(args.source).exists():
+        raise ValueError(f"{args.source} does not exist: give a run directory or a controller JSON")
+    out = args.out or (f"{args.source}/analysis" if Path(args.source).is_dir() else "out/analysis")
+    made = analyse(
+        args.source, out, **_given(args, "trials", "wall_height", "seed"), report=_progress
+    )
+    r = made.results
+    for name in ("original", "pruned"):
+        s = r[name]
+        size = f"{s['links']} links, {s['hidden_units']} hidden units"
+        print(f"{name + ':':9s} worst {s['worst']:.2f}, mean {s['mean']:.2f} ({size})")
+    print(f"lesions over {r['trials']} trials: fitness, and the mean change of E [95% interval]")
+    for name, lesion in r["lesions"].items():
+        low, high = lesion["change_ci95"]
+        fitness = f"worst {lesion['worst']:6.2f}  mean {lesion['mean']:6.2f}"
+        print(f"  {name:9s} {fitness}  change {lesion['change']:+6.2f} [{low:+.2f}, {high:+.2f}]")
+    heights = r["generalisation"]
+    low = min(heights, key=lambda h: h["worst"])
+    span = f"{heights[0]['wall_height']:g}-{heights[-1]['wall_height']:g}"
+    print(f"wall heights {span}: lowest worst {low['worst']:.2f} at {low['wall_height']:g}")
+    state = r["rphi"]
+    near = ", ".join(f"r {a['r']:.1f} φ {a['phi']:.2f}" for a in state["attractors"][:3])
+    agree = state["agreement"]["mean_cosine"]
+    print(f"rφ: {state['regions']} regions, attractors at {near}; agreement {agree:.2f}")
+    print(f"analysis:   {made.out / 'analysis.json'} ({r['seconds']:.0f} s)")
+    return 0
+
+
+def _generalise(args: argparse.Namespace) -> int:
+    from sagabot.evolution.analysis.analyse import generalise
+
+    for source in args.sources:
+        if not Path(source).exists():
+            raise ValueError(f"{source} does not exist: give run directories or controller JSONs")
+    curves = generalise(args.sources, args.out, **_given(args, "trials", "seed"))
+    for label, points in curves.items():
+        row = "  ".join(f"{p['wall_height']:g}:{p['worst']:.0f}" for p in points)
+        print(f"{label}: worst by wall height  {row}")
+    print(f"figure:     {Path(args.out) / 'generalisation.png'}")
+    return 0
+
+
+def _progress(line: str) -> None:
+    print(line, flush=True)
+
+
 def _model(args: argparse.Namespace) -> int:
     from sagabot.files.atomic import write_text
     from sagabot.model.mjcf import build_mjcf
@@ -513,6 +562,25 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"inject a fault; KEY one of {', '.join(FAULT_KEYS)}",
     )
     emulate.set_defaults(run=_emulate_gantry)
+
+    analysis = commands.add_parser(
+        "analyse", help="look inside an evolved controller: lesions, pruning, heights, diagrams"
+    )
+    analysis.add_argument("source", help="a run directory (its best.json) or a controller JSON")
+    analysis.add_argument("--out", help="output folder (default: SOURCE/analysis or out/analysis)")
+    analysis.add_argument("--trials", type=_positive_int, help="trials per variant (default 32)")
+    analysis.add_argument("--wall-height", type=_positive_float, help="default 15")
+    analysis.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
+    analysis.set_defaults(run=_analyse)
+
+    heights = commands.add_parser(
+        "generalise", help="several controllers' fitness over wall heights 5 to 40, one figure"
+    )
+    heights.add_argument("sources", nargs="+", help="run directories or controller JSONs")
+    heights.add_argument("--out", default="out/generalise", help="default out/generalise")
+    heights.add_argument("--trials", type=_positive_int, help="trials per height (default 32)")
+    heights.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
+    heights.set_defaults(run=_generalise)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")

@@ -8,7 +8,7 @@ import pytest
 
 from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.replay import replay
-from sagabot.evolution.source import load_genotype
+from sagabot.evolution.source import load_controller, load_genotype
 from sagabot.evolution.task import Task, TrialParams
 from sagabot.evolution.transfer import run_controller
 from sagabot.evolution.trial import TraceRecorder, write_trace_csv
@@ -37,8 +37,7 @@ def three_ways(tmp_path_factory):
     with SimBackend(1) as robot:
         made = run_controller(
             robot,
-            genotype,
-            config,
+            load_controller(EVOLVED),
             draws.poses[0, 0],
             STEPS,
             out / "trace.csv",

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sagabot.evolution.source import load_genotype
+from sagabot.evolution.source import load_controller
 from sagabot.evolution.task import FitnessParams
 from sagabot.evolution.transfer import run_controller
 from sagabot.evolution.trial import TRACE_COLUMNS
@@ -88,7 +88,7 @@ def test_a_killed_transfer_keeps_every_completed_step_and_no_partial_row(tmp_pat
 
 @pytest.fixture
 def evolved():
-    return load_genotype(EVOLVED)
+    return load_controller(EVOLVED)
 
 
 @pytest.fixture
@@ -110,7 +110,7 @@ def test_the_trace_grows_in_place_a_row_per_step_and_is_fsynced_at_the_end(
 ):
     """Not a rewrite per step (the same file all along, its rows there as each step ends), and
     one fsync of the trace whatever the number of steps."""
-    genotype, config = evolved
+    saved = evolved
     path = tmp_path.resolve() / "trace.csv"
     seen = []
 
@@ -119,7 +119,7 @@ def test_the_trace_grows_in_place_a_row_per_step_and_is_fsynced_at_the_end(
         seen.append((path.stat().st_ino, len(rows), int(rows[-1][0])))
 
     with SimBackend(1) as robot:
-        made = run_controller(robot, genotype, config, START, 12, path, on_step=on_step)
+        made = run_controller(robot, saved, START, 12, path, on_step=on_step)
     inode = path.stat().st_ino
     assert seen == [(inode, t, t) for t in range(1, 13)]
     assert synced.count(str(path)) == 1
@@ -155,10 +155,10 @@ class _FailingSim(SimBackend):
 def test_a_failed_run_leaves_its_trace_synced_closed_and_whole(
     evolved, tmp_path, synced, backend, rows_kept
 ):
-    genotype, config = evolved
+    saved = evolved
     path = tmp_path.resolve() / "trace.csv"
     with _FailingSim(**backend) as robot, pytest.raises(HalError, match="failed"):
-        run_controller(robot, genotype, config, START, 20, path)
+        run_controller(robot, saved, START, 20, path)
     assert str(path) in synced
     assert str(path) not in _open_paths()
     text = path.read_text()
@@ -170,10 +170,12 @@ def test_a_failed_run_leaves_its_trace_synced_closed_and_whole(
 
 def test_the_trace_and_its_score_follow_the_runs_fitness(evolved, tmp_path):
     """A run with ``[fitness] s = 4``: each row's score is exp(-4 (r / 18)^2) of its pose."""
-    genotype, config = evolved
-    config = dataclasses.replace(config, fitness=FitnessParams(s=4.0))
+    saved = evolved
+    saved = dataclasses.replace(
+        saved, config=dataclasses.replace(saved.config, fitness=FitnessParams(s=4.0))
+    )
     with SimBackend(1) as robot:
-        made = run_controller(robot, genotype, config, START, 30, tmp_path / "trace.csv")
+        made = run_controller(robot, saved, START, 30, tmp_path / "trace.csv")
     poses = made.trace.trajectory()[1:]
     expected = np.exp(-4.0 * (np.hypot(poses[:, 0], poses[:, 1]) / 18.0) ** 2)
     assert made.score == pytest.approx(expected.sum(), rel=1e-12)

@@ -11,8 +11,15 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from sagabot.evolution.controller import handwritten
-from sagabot.evolution.controller.genotype import Genotype, decode
-from sagabot.evolution.controller.network import NetworkBatch, NetworkParams, unit_names
+from sagabot.evolution.controller.genotype import Eyes, Genotype, decode
+from sagabot.evolution.controller.network import (
+    N_INPUTS,
+    N_TACTILE,
+    Network,
+    NetworkBatch,
+    NetworkParams,
+    unit_names,
+)
 from sagabot.hal.api import Sensors
 
 
@@ -59,14 +66,50 @@ def evolved(
     """The controllers of N = len(genotypes) x ``trials`` robots: robot p * trials + t runs
     genotype p (its trial t), the networks' noise keyed by ``keys`` (N,)."""
     decoded = [decode(g) for g in genotypes]
-    mount = np.repeat([eyes.mount for eyes, _ in decoded], trials).astype(np.float64)
-    accept = np.repeat([eyes.accept for eyes, _ in decoded], trials).astype(np.float64)
-    networks = NetworkBatch([net for _, net in decoded for _ in range(trials)], keys, params)
+    return from_networks(
+        [eyes for eyes, _ in decoded], [net for _, net in decoded], keys, params, trials=trials
+    )
+
+
+def from_networks(
+    eyes: Sequence[Eyes],
+    networks: Sequence[Network],
+    keys: np.ndarray,
+    params: NetworkParams | None = None,
+    *,
+    trials: int = 1,
+    silenced: np.ndarray | None = None,
+) -> Controller:
+    """The controllers of N = len(networks) x ``trials`` robots: robot p * trials + t runs
+    network p with eyes p (its trial t), the networks' noise keyed by ``keys`` (N,).
+
+    ``silenced`` (len(networks), 8) bool: the input units of each network held at 0 whatever
+    its sensors say (a lesion: the paper's 6 tactile inputs, then the 2 photoreceptors).
+    """
+    if len(eyes) != len(networks):
+        raise ValueError(f"{len(eyes)} eye settings for {len(networks)} networks")
+    mount = np.repeat([e.mount for e in eyes], trials).astype(np.float64)
+    accept = np.repeat([e.accept for e in eyes], trials).astype(np.float64)
+    batch = NetworkBatch([net for net in networks for _ in range(trials)], keys, params)
+    if silenced is None:
+
+        def act(sensors: Sensors) -> np.ndarray:
+            return batch.step(sensors.tactile, sensors.photo)
+    else:
+        live = ~np.repeat(np.asarray(silenced, dtype=bool), trials, axis=0)
+        if live.shape != (batch.n, N_INPUTS):
+            raise ValueError(f"silenced must have shape ({len(networks)}, {N_INPUTS})")
+        tactile_live, photo_live = live[:, :N_TACTILE], live[:, N_TACTILE:]
+
+        def act(sensors: Sensors) -> np.ndarray:
+            return batch.step(sensors.tactile * tactile_live, sensors.photo * photo_live)
+
+    same = len(set(batch.n_units.tolist())) == 1
     return Controller(
-        act=lambda s: networks.step(s.tactile, s.photo),
+        act=act,
         eyes=(mount, accept),
-        networks=networks,
-        units=int(networks.n_units[0]) if len(set(networks.n_units.tolist())) == 1 else 0,
+        networks=batch,
+        units=int(batch.n_units[0]) if same and batch.n else 0,
     )
 
 

@@ -123,6 +123,23 @@ class Network:
     def from_dict(cls, data: dict[str, object]) -> Network:
         return cls(n_hidden=int(data["n_hidden"]), links=np.array(data["links"], dtype=np.int64))
 
+    def without_links(self, indices: Sequence[int]) -> Network:
+        """This network with the links at ``indices`` removed (the units stay)."""
+        keep = np.ones(len(self.links), dtype=bool)
+        keep[list(indices)] = False
+        return Network(self.n_hidden, self.links[keep])
+
+    def compact(self) -> tuple[Network, dict[int, int]]:
+        """This network without its hidden units that no link touches, the others renumbered in
+        order; and the map from each kept unit's old number to its new one."""
+        touched = set(self.links[:, :2].ravel().tolist())
+        kept = [u for u in range(self.n_units) if u < FIRST_HIDDEN or u in touched]
+        renumber = {old: new for new, old in enumerate(kept)}
+        links = np.array(
+            [[renumber[s], renumber[d], k] for s, d, k in self.links.tolist()], dtype=np.int64
+        )
+        return Network(len(kept) - FIRST_HIDDEN, links.reshape(-1, 3)), renumber
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Network):
             return NotImplemented
