@@ -146,7 +146,9 @@ def _analyse(args: argparse.Namespace) -> int:
     span = f"{heights[0]['wall_height']:g}-{heights[-1]['wall_height']:g}"
     print(f"wall heights {span}: lowest worst {low['worst']:.2f} at {low['wall_height']:g}")
     state = r["rphi"]
-    near = ", ".join(f"r {a['r']:.1f} φ {a['phi']:.2f}" for a in state["attractors"][:3])
+    near = ", ".join(
+        f"r {a['r']:.1f} φ {a['phi']:.2f} ({a['share']:.0%})" for a in state["attractors"][:3]
+    )
     agree = state["agreement"]["mean_cosine"]
     print(f"rφ: {state['regions']} regions, attractors at {near}; agreement {agree:.2f}")
     print(f"analysis:   {made.out / 'analysis.json'} ({r['seconds']:.0f} s)")

@@ -217,7 +217,10 @@ def _state_space(
         "wall_height": wall_height,
         "intensity_heights": list(INTENSITY_HEIGHTS),
         "regions": len(parts.pairs),
-        "attractors": [{"r": float(r), "phi": float(p)} for r, p in field.attractors],
+        "attractors": [
+            {"r": float(r), "phi": float(p), "share": float(share)}
+            for (r, p), share in zip(field.attractors, field.shares, strict=True)
+        ],
         "agreement": agreement,
         "agreement_definition": (
             "over the trials' steps where both moves are not still: the cosine between the "

@@ -168,10 +168,12 @@ def _delta(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class Field:
     """The predicted move from each grid point: ``moves`` (R, F, 2) in (Δr, Δφ); NaN where
-    unreachable; ``attractors`` (A, 2) in (r, φ)."""
+    unreachable; ``attractors`` (A, 2) in (r, φ), and ``shares`` (A,) the fraction of the
+    reachable grid points whose path ends at each (the dominant one first)."""
 
     moves: np.ndarray
     attractors: np.ndarray
+    shares: np.ndarray
 
 
 class Predictor:
@@ -243,11 +245,13 @@ def predicted_field(grid: Grid, predictor: Predictor) -> Field:
     for _ in range(FOLLOW_STEPS):
         current = predictor.step(current)
     ends = eye_rphi(current, predictor.eyes.mount)
-    return Field(moves.reshape(len(grid.r), len(grid.phi), 2), _clusters(ends))
+    centres, sizes = _clusters(ends)
+    return Field(moves.reshape(len(grid.r), len(grid.phi), 2), centres, sizes / len(ends))
 
 
-def _clusters(points: np.ndarray) -> np.ndarray:
-    """(A, 2) the centres of the clusters of ``points`` (N, 2) (r, φ), largest first."""
+def _clusters(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, 2) the centres of the clusters of ``points`` (N, 2) (r, φ), largest first, and (A,)
+    how many points each holds."""
     normal = _normalised(points)
     left = np.ones(len(points), dtype=bool)
     centres, sizes = [], []
@@ -261,8 +265,8 @@ def _clusters(points: np.ndarray) -> np.ndarray:
         centres.append([members[:, 0].mean(), angle])
         sizes.append(near.sum())
         left &= ~near
-    order = np.argsort(sizes)[::-1]
-    return np.array(centres)[order].reshape(-1, 2)
+    order = np.argsort(sizes, kind="stable")[::-1]
+    return np.array(centres)[order].reshape(-1, 2), np.array(sizes)[order]
 
 
 def agreement(trajectories: np.ndarray, predictor: Predictor) -> dict[str, float]:
