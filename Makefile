@@ -1,11 +1,12 @@
 # The two commands of the README: `make demo` runs the main job, `make test` the tests.
 # Each creates .venv when missing, installs the project into it, and makes sure the Debian
-# packages it needs are there: the GL libraries for headless rendering, and python3-venv where
-# Python has no ensurepip (installing them when run as root, naming them otherwise).
+# packages it needs are there: the GL libraries for headless rendering, Graphviz for network
+# diagrams, and python3-venv where Python has no ensurepip (installing them when run as root,
+# naming them otherwise).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-GL_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz
+SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test test-busy bench setup system
@@ -39,7 +40,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 system:
-	@missing=""; for p in $(GL_PACKAGES); do \
+	@missing=""; for p in $(SYSTEM_PACKAGES); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
 	done; \
 	test -x $(BIN)/python || $(PYTHON) -c "import ensurepip" 2>/dev/null || missing="$$missing python3-venv"; \
