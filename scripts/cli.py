@@ -169,6 +169,26 @@ def _generalise(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from sagabot.evolution.config import load_config, parse_overrides
+    from sagabot.evolution.reproduce import reproduce
+
+    if args.executor != "ray" and args.address:
+        raise ValueError("--address needs --executor ray")
+    config = load_config(args.config, parse_overrides(args.set))
+    options = _given(args, "populations", "generations", "trials")
+    with _executor(args) as executor:
+        results = reproduce(args.out, config=config, executor=executor, report=_progress, **options)
+    summary = results["summary"]
+    for name in ("fixed", "varying"):
+        s = summary[name]
+        near = f"{s['near_optimal']} of {s['populations']} near-optimal"
+        rest = f"best trial {s['best_trial']['max']:.1f}, {s['holds_up_below_15']} hold up below 15"
+        print(f"{name}: {near}, {rest}")
+    print(f"results:    {Path(args.out) / 'results.md'}")
+    return 0
+
+
 def _progress(line: str) -> None:
     print(line, flush=True)
 
@@ -583,6 +603,22 @@ def build_parser() -> argparse.ArgumentParser:
     heights.add_argument("--trials", type=_positive_int, help="trials per height (default 32)")
     heights.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
     heights.set_defaults(run=_generalise)
+
+    repro = commands.add_parser(
+        "reproduce", help="the paper's two experiments, their best controllers scored: results.md"
+    )
+    repro.add_argument("--out", required=True, help="where the runs and the results go")
+    repro.add_argument("--populations", type=_positive_int, help="per experiment (default 8)")
+    repro.add_argument("--generations", type=_positive_int, help="default: run.generations (100)")
+    repro.add_argument("--config", help="TOML configuration (default: the paper's values)")
+    repro.add_argument(
+        "--set", action="append", default=[], metavar="TABLE.KEY=VALUE", help="as for evolve"
+    )
+    repro.add_argument("--trials", type=_positive_int, help="fresh trials per best (default 32)")
+    repro.add_argument("--workers", type=_non_negative, help="as for evolve")
+    repro.add_argument("--executor", choices=("local", "ray"), default="local")
+    repro.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
+    repro.set_defaults(run=_reproduce)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")

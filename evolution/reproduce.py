@@ -1,0 +1,238 @@
+"""``sagabot reproduce``: the paper's two experiments, and its results set beside ours.
+
+The experiments: P populations evolved at the fixed wall height 15, and P with each trial's
+height drawn from [5, 40]. Population k of either is its own run directory
+(``OUT/fixed/pK``, ``OUT/varying/pK``) with run seed ``seed + k``, so the two experiments start
+from the same generation 0; an interrupted reproduction resumes where it stopped, each run like
+``sagabot evolve --resume``. Then every population's best controller is scored on the same fresh
+trials (common random numbers): its fitness at height 15 and its best single trial, the tactile
+lesion, and its fitness over wall heights 5 to 40; with the pose oracle's best attainable score
+(``sagabot bench score``) as the yardstick. ``results.json`` holds every number, ``results.md``
+the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from sagabot.evolution.analysis.generalisation import generalisation
+from sagabot.evolution.analysis.lesions import lesion_variants
+from sagabot.evolution.analysis.variants import Variant, change_interval, run_variants, tile
+from sagabot.evolution.bench import best_attainable_scores
+from sagabot.evolution.config import VARYING, ExperimentConfig, load_config
+from sagabot.evolution.executors.local import Executor
+from sagabot.evolution.experiment import CHECKPOINT, Experiment
+from sagabot.evolution.source import load_controller
+from sagabot.evolution.task import Task, TrialParams
+from sagabot.files.atomic import write_text
+from sagabot.model.params import WALL_HEIGHT
+
+#: *paper*: eight populations in each experiment, the fixed height 15 and heights from [5, 40].
+POPULATIONS = 8
+EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
+#: Fresh trials each best controller is scored on, and their seed.
+SCORE_TRIALS = 32
+SCORE_SEED = 1993
+#: Trials of the pose oracle, whose median is the best a trial allows (``sagabot bench score``).
+ORACLE_TRIALS = 480
+#: Near-optimal: a best controller whose mean E over the fresh trials at height 15 is at least
+#: this fraction of the pose oracle's median (the best a trial allows).
+NEAR_OPTIMAL = 0.8
+#: Holds up below 15: it scores at 15, and at every wall height from 5 up to 15 its mean E is at
+#: least this fraction of its mean at 15.
+HOLDS_UP = 0.5
+#: *paper*: which controllers held up below height 15.
+PAPER_HOLDS_UP = "C1 no, C2 yes; the varying-height ones yes"
+
+
+def _run_config(
+    base: ExperimentConfig, height: float | str, k: int, generations: int
+) -> ExperimentConfig:
+    run = dataclasses.replace(
+        base.run, populations=1, seed=base.run.seed + k, generations=generations
+    )
+    trials = dataclasses.replace(
+        base.trials, wall_height=None if height == VARYING else float(height)
+    )
+    return dataclasses.replace(base, run=run, trials=trials)
+
+
+def evolve_all(
+    out: Path,
+    base: ExperimentConfig,
+    populations: int,
+    generations: int,
+    *,
+    executor: Executor | None = None,
+    report: Callable[[str], None] = print,
+) -> dict[str, list[Path]]:
+    """Every population of both experiments, evolved or resumed to ``generations``."""
+    runs: dict[str, list[Path]] = {}
+    for name, height in EXPERIMENTS.items():
+        runs[name] = []
+        for k in range(populations):
+            directory = out / name / f"p{k}"
+            config = _run_config(base, height, k, generations)
+            line = lambda text, where=f"{name}/p{k}": report(f"{where}: {text}")  # noqa: E731
+            if (directory / CHECKPOINT).is_file():
+                experiment = Experiment(directory, executor=executor, report=line)
+                if experiment.config != config:
+                    raise ValueError(
+                        f"{directory} holds a run of another configuration than this "
+                        "reproduction's: give another --out, or the same settings as before"
+                    )
+            else:
+                experiment = Experiment(directory, config, executor=executor, report=line)
+            if not experiment.done:
+                report(f"{name}/p{k}: generation {experiment.generation} of {generations}")
+                experiment.run()
+            runs[name].append(directory)
+    return runs
+
+
+def score_best(directory: Path, trials: int) -> dict[str, object]:
+    """A run's best controller on the fresh trials: fitness at 15, tactile lesion, heights."""
+    saved = load_controller(directory)
+    params = saved.config.network
+    task = Task(TrialParams(trials=trials, steps=saved.config.trials.steps), saved.config.fitness)
+    draws = task.draw(np.random.default_rng(SCORE_SEED), 1)
+    original = Variant("original", saved.eyes, saved.network)
+    tactile = lesion_variants(original)[0]
+    scores = run_variants([original, tactile], tile(draws, 2), task, params)
+    change, low, high = change_interval(scores[0].scores, scores[1].scores)
+    heights = generalisation(original, draws, task, params)
+    best = json.loads((directory / "best.json").read_text())
+    return {
+        "run": str(directory),
+        "evolved_fitness": best["fitness"],
+        "generation": best["generation"],
+        "worst": scores[0].worst,
+        "mean": scores[0].mean,
+        "best_trial": float(scores[0].scores.max()),
+        "tactile_change": change,
+        "tactile_change_ci95": [low, high],
+        "generalisation": heights,
+    }
+
+
+def _holds_up(heights: list[dict[str, float]]) -> bool:
+    """Whether a controller that scores at height 15 keeps HOLDS_UP of it at every lower one."""
+    at_15 = next(h["mean"] for h in heights if h["wall_height"] == WALL_HEIGHT)
+    lower = [h["mean"] for h in heights if h["wall_height"] <= WALL_HEIGHT]
+    return at_15 > 0 and all(mean >= HOLDS_UP * at_15 for mean in lower)
+
+
+def _spread(values: list[float]) -> dict[str, float]:
+    array = np.asarray(values, dtype=np.float64)
+    return {
+        "median": float(np.median(array)),
+        "min": float(array.min()),
+        "max": float(array.max()),
+    }
+
+
+def summarise(scored: dict[str, list[dict[str, object]]], oracle: float) -> dict[str, object]:
+    """The paper's claims, counted over the populations."""
+    threshold = NEAR_OPTIMAL * oracle
+    summary: dict[str, object] = {"oracle_median": oracle, "near_optimal_threshold": threshold}
+    for name, runs in scored.items():
+        summary[name] = {
+            "populations": len(runs),
+            "near_optimal": sum(r["mean"] >= threshold for r in runs),
+            "holds_up_below_15": sum(_holds_up(r["generalisation"]) for r in runs),
+            "mean": _spread([r["mean"] for r in runs]),
+            "worst": _spread([r["worst"] for r in runs]),
+            "best_trial": _spread([r["best_trial"] for r in runs]),
+            "tactile_change": _spread([r["tactile_change"] for r in runs]),
+        }
+    return summary
+
+
+def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
+    return f"{spread['median']:{fmt}} ({spread['min']:{fmt}} to {spread['max']:{fmt}})"
+
+
+def _markdown(
+    summary: dict[str, object], scored: dict[str, list[dict[str, object]]], trials: int
+) -> str:
+    fixed, varying = summary["fixed"], summary["varying"]
+
+    def both(key: str, fmt: str = ".1f") -> str:
+        return f"{_range(fixed[key], fmt)} | {_range(varying[key], fmt)}"
+
+    def count(key: str) -> str:
+        return " | ".join(f"{s[key]} of {s['populations']}" for s in (fixed, varying))
+
+    oracle, threshold = summary["oracle_median"], summary["near_optimal_threshold"]
+    lines = [
+        "# The paper's results, reproduced",
+        "",
+        f"Near-optimal: a best controller whose mean E over {trials} fresh trials at height "
+        f"15 is at least {NEAR_OPTIMAL:.0%} of the pose oracle's median ({oracle:.1f}): "
+        f"{threshold:.1f}. Holds up below 15: its mean E at every height from 5 to 15 at least "
+        f"{HOLDS_UP:.0%} of its mean at 15. Spreads: median (min to max) over the populations.",
+        "",
+        "| claim | the paper | fixed height 15 | heights from [5, 40] |",
+        "| --- | --- | --- | --- |",
+        *(
+            f"| {claim} | {paper} | {ours} |"
+            for claim, paper, ours in (
+                ("populations near-optimal", "roughly half", count("near_optimal")),
+                ("best single-trial E", "75-85", both("best_trial")),
+                ("tactile lesion: change of mean E", "none", both("tactile_change", "+.2f")),
+                ("hold up below height 15", PAPER_HOLDS_UP, count("holds_up_below_15")),
+                ("mean E at height 15", "not given", both("mean")),
+                ("worst trial at height 15", "not given", both("worst")),
+            )
+        ),
+        "",
+        "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | holds up |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, runs in scored.items():
+        for r in runs:
+            holds = "yes" if _holds_up(r["generalisation"]) else "no"
+            cells = [
+                f"{name}/{Path(r['run']).name}",
+                f"{r['evolved_fitness']:.1f}",
+                f"{r['mean']:.1f}",
+                f"{r['worst']:.1f}",
+                f"{r['best_trial']:.1f}",
+                f"{r['tactile_change']:+.2f}",
+                holds,
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(
+    out: str | os.PathLike[str],
+    *,
+    populations: int = POPULATIONS,
+    generations: int | None = None,
+    config: ExperimentConfig | None = None,
+    trials: int = SCORE_TRIALS,
+    oracle_trials: int = ORACLE_TRIALS,
+    executor: Executor | None = None,
+    report: Callable[[str], None] = print,
+) -> dict[str, object]:
+    """Evolve (or resume) both experiments into ``out``, score every population's best and write
+    results.json and results.md."""
+    out = Path(out)
+    base = config or load_config()
+    generations = generations or base.run.generations
+    runs = evolve_all(out, base, populations, generations, executor=executor, report=report)
+    report(f"scoring every population's best on {trials} fresh trials")
+    scored = {name: [score_best(d, trials) for d in dirs] for name, dirs in runs.items()}
+    oracle = float(np.median(best_attainable_scores(oracle_trials, seed=SCORE_SEED)))
+    summary = summarise(scored, oracle)
+    results = {"summary": summary, "runs": scored, "trials": trials}
+    write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
+    write_text(out / "results.md", _markdown(summary, scored, trials))
+    return results

@@ -1,0 +1,68 @@
+"""`sagabot reproduce`: both experiments as run directories that resume, every best scored, and
+the paper's table written."""
+
+import json
+import shlex
+
+import pytest
+
+from sagabot.cli import main
+from sagabot.evolution.config import load_config
+from sagabot.evolution.experiment import Experiment
+from sagabot.evolution.reproduce import EXPERIMENTS, _run_config, reproduce
+
+TINY = {"saga.population": 4, "trials.trials": 2, "trials.steps": 8, "run.seed": 3}
+
+
+def test_a_reproduction_writes_the_table_and_each_population_is_a_run(tmp_path, capsys):
+    overrides = " ".join(f"--set {k}={v}" for k, v in TINY.items())
+    argv = ["reproduce", "--out", str(tmp_path), "--populations", "2", "--generations", "2"]
+    assert main([*argv, *shlex.split(overrides), "--trials", "3", "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "fixed: " in printed and "varying: " in printed
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert set(results["runs"]) == set(EXPERIMENTS) == {"fixed", "varying"}
+    for name, height in (("fixed", 15.0), ("varying", None)):
+        for k, run in enumerate(results["runs"][name]):
+            config = load_config(tmp_path / name / f"p{k}" / "config.toml")
+            assert config.trials.wall_height == height and config.run.seed == 3 + k
+            assert len(run["generalisation"]) == 15
+    table = (tmp_path / "results.md").read_text()
+    assert "| populations near-optimal | roughly half |" in table
+    assert "| fixed/p1 |" in table and "| varying/p0 |" in table
+
+
+def test_an_interrupted_reproduction_resumes_to_the_same_results(tmp_path):
+    config = load_config(None, TINY)
+    options = {
+        "populations": 2,
+        "generations": 3,
+        "config": config,
+        "trials": 2,
+        "oracle_trials": 8,
+    }
+    whole = reproduce(tmp_path / "whole", report=lambda _line: None, **options)
+    # Stopped during fixed/p1's second generation: p0 done, p1 at generation 1, nothing else.
+    partial = tmp_path / "partial"
+    Experiment(partial / "fixed" / "p0", _run_config(config, 15.0, 0, 3), report=print).run()
+    Experiment(partial / "fixed" / "p1", _run_config(config, 15.0, 1, 3), report=print).run(1)
+    lines = []
+    resumed = reproduce(partial, report=lines.append, **options)
+    assert "fixed/p0: generation 0 of 3" not in lines  # done already: not run again
+    assert "fixed/p1: generation 1 of 3" in lines
+    assert json.dumps(resumed["summary"]) == json.dumps(whole["summary"])
+    for name in EXPERIMENTS:
+        for a, b in zip(whole["runs"][name], resumed["runs"][name], strict=True):
+            assert {k: v for k, v in a.items() if k != "run"} == {
+                k: v for k, v in b.items() if k != "run"
+            }
+
+
+def test_a_reproduction_refuses_runs_of_another_configuration(tmp_path):
+    config = load_config(None, TINY)
+    options = {"populations": 1, "generations": 1, "trials": 2, "oracle_trials": 8}
+    options["report"] = lambda _line: None
+    reproduce(tmp_path, config=config, **options)
+    other = load_config(None, {**TINY, "saga.population": 6})
+    with pytest.raises(ValueError, match="another configuration"):
+        reproduce(tmp_path, config=other, **options)
