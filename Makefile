@@ -1,12 +1,12 @@
 # The two commands of the README: `make demo` runs the main job, `make test` the tests.
 # Each creates .venv when missing, installs the project into it, and makes sure the Debian
 # packages it needs are there: the GL libraries for headless rendering, Graphviz for network
-# diagrams, and python3-venv where Python has no ensurepip (installing them when run as root,
-# naming them otherwise).
+# diagrams, Chromium and its driver for the report test, and python3-venv where Python has no
+# ensurepip (installing them when run as root, naming them otherwise).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz
+SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz chromium chromium-driver
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test test-busy bench setup system

@@ -28,6 +28,7 @@ from sagabot.evolution.bench import best_attainable_scores
 from sagabot.evolution.config import VARYING, ExperimentConfig, load_config
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
+from sagabot.evolution.report import write_report
 from sagabot.evolution.source import load_controller
 from sagabot.evolution.task import Task, TrialParams
 from sagabot.files.atomic import write_text
@@ -235,4 +236,5 @@ def reproduce(
     results = {"summary": summary, "runs": scored, "trials": trials}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     write_text(out / "results.md", _markdown(summary, scored, trials))
+    write_report(out)
     return results

@@ -189,6 +189,17 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from sagabot.evolution.report import write_report
+
+    if not Path(args.directory).is_dir():
+        raise ValueError(
+            f"{args.directory} is not a directory: give a run, analysis or reproduction"
+        )
+    print(f"report:     {write_report(args.directory)}")
+    return 0
+
+
 def _progress(line: str) -> None:
     print(line, flush=True)
 
@@ -619,6 +630,12 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("--executor", choices=("local", "ray"), default="local")
     repro.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
     repro.set_defaults(run=_reproduce)
+
+    page = commands.add_parser(
+        "report", help="report.html: a run's, an analysis's or a reproduction's page, one file"
+    )
+    page.add_argument("directory", help="a run, analysis or reproduction directory")
+    page.set_defaults(run=_report)
 
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")

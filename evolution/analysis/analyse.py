@@ -35,6 +35,7 @@ from sagabot.evolution.figures import (
     plot_rphi_trajectories,
 )
 from sagabot.evolution.replay import replay
+from sagabot.evolution.report import write_report
 from sagabot.evolution.source import Saved, load_controller, save_controller
 from sagabot.evolution.task import Task, TrialParams
 from sagabot.files.atomic import write_text
@@ -163,6 +164,7 @@ def analyse(
         "seconds": round(time.perf_counter() - started, 1),
     }
     write_text(out / "analysis.json", json.dumps(results, indent=1) + "\n")
+    write_report(out)
     return Analysis(results, out)
 
 
