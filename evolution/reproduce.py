@@ -25,7 +25,7 @@ from sagabot.evolution.analysis.generalisation import generalisation
 from sagabot.evolution.analysis.lesions import lesion_variants
 from sagabot.evolution.analysis.variants import Variant, change_interval, run_variants, tile
 from sagabot.evolution.bench import best_attainable_scores
-from sagabot.evolution.config import VARYING, ExperimentConfig, load_config
+from sagabot.evolution.config import VARYING, ExperimentConfig, config_to_dict, load_config
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
 from sagabot.evolution.report import write_report
@@ -37,6 +37,14 @@ from sagabot.model.params import WALL_HEIGHT
 #: *paper*: eight populations in each experiment, the fixed height 15 and heights from [5, 40].
 POPULATIONS = 8
 EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
+#: Our open choices that the README's "what mattered" names, each undone in an ablation of the
+#: fixed-height experiment (``--ablations``): the paper's unit gain of 1, and every child made by
+#: crossover.
+ABLATIONS: dict[str, dict[str, object]] = {
+    "excitatory-gain-1": {"network.excitatory_weight": 1.0},
+    "crossover-rate-1": {"saga.crossover_rate": 1.0},
+}
+ABLATIONS_DIR = "ablations"
 #: Fresh trials each best controller is scored on, and their seed.
 SCORE_TRIALS = 32
 SCORE_SEED = 1993
@@ -45,8 +53,9 @@ ORACLE_TRIALS = 480
 #: Near-optimal: a best controller whose mean E over the fresh trials at height 15 is at least
 #: this fraction of the pose oracle's median (the best a trial allows).
 NEAR_OPTIMAL = 0.8
-#: Holds up below 15: it scores at 15, and at every wall height from 5 up to 15 its mean E is at
-#: least this fraction of its mean at 15.
+#: Holds up below 15: it works at 15 (a mean E of at least this fraction of the near-optimal
+#: threshold), and at every wall height from 5 up to 15 its mean E is at least this fraction of
+#: its mean at 15.
 HOLDS_UP = 0.5
 #: *paper*: which controllers held up below height 15.
 PAPER_HOLDS_UP = "C1 no, C2 yes; the varying-height ones yes"
@@ -64,37 +73,73 @@ def _run_config(
     return dataclasses.replace(base, run=run, trials=trials)
 
 
+def _evolve_set(
+    out: Path,
+    name: str,
+    config_of: Callable[[int], ExperimentConfig],
+    populations: int,
+    executor: Executor | None,
+    report: Callable[[str], None],
+) -> list[Path]:
+    """Populations 0..P-1 of one experiment (``config_of(k)``), evolved or resumed."""
+    directories = []
+    for k in range(populations):
+        directory = out / name / f"p{k}"
+        config = config_of(k)
+        line = lambda text, where=f"{name}/p{k}": report(f"{where}: {text}")  # noqa: E731
+        if (directory / CHECKPOINT).is_file():
+            experiment = Experiment(directory, executor=executor, report=line)
+            if experiment.config != config:
+                raise ValueError(
+                    f"{directory} holds a run of another configuration than this "
+                    "reproduction's: give another --out, or the same settings as before"
+                )
+        else:
+            experiment = Experiment(directory, config, executor=executor, report=line)
+        if not experiment.done:
+            report(f"{name}/p{k}: generation {experiment.generation} of {config.run.generations}")
+            experiment.run()
+        directories.append(directory)
+    return directories
+
+
 def evolve_all(
     out: Path,
     base: ExperimentConfig,
     populations: int,
     generations: int,
     *,
+    ablations: dict[str, dict[str, object]] | None = None,
+    ablation_generations: int | None = None,
     executor: Executor | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, list[Path]]:
-    """Every population of both experiments, evolved or resumed to ``generations``."""
-    runs: dict[str, list[Path]] = {}
-    for name, height in EXPERIMENTS.items():
-        runs[name] = []
-        for k in range(populations):
-            directory = out / name / f"p{k}"
-            config = _run_config(base, height, k, generations)
-            line = lambda text, where=f"{name}/p{k}": report(f"{where}: {text}")  # noqa: E731
-            if (directory / CHECKPOINT).is_file():
-                experiment = Experiment(directory, executor=executor, report=line)
-                if experiment.config != config:
-                    raise ValueError(
-                        f"{directory} holds a run of another configuration than this "
-                        "reproduction's: give another --out, or the same settings as before"
-                    )
-            else:
-                experiment = Experiment(directory, config, executor=executor, report=line)
-            if not experiment.done:
-                report(f"{name}/p{k}: generation {experiment.generation} of {generations}")
-                experiment.run()
-            runs[name].append(directory)
-    return runs
+    """Every population of both experiments, evolved or resumed to ``generations``; then each
+    ablation's (the fixed-height experiment under its overrides, the same seeds) to
+    ``ablation_generations`` (default: ``generations``), in ``out``/ablations/NAME."""
+    plan: dict[str, Callable[[int], ExperimentConfig]] = {
+        name: lambda k, h=height: _run_config(base, h, k, generations)
+        for name, height in EXPERIMENTS.items()
+    }
+    length = ablation_generations or generations
+    for name, overrides in (ablations or {}).items():
+        ablated = load_config(None, {**_flat(base), **overrides})
+        plan[f"{ABLATIONS_DIR}/{name}"] = lambda k, c=ablated: _run_config(
+            c, WALL_HEIGHT, k, length
+        )
+    return {
+        name: _evolve_set(out, name, config_of, populations, executor, report)
+        for name, config_of in plan.items()
+    }
+
+
+def _flat(config: ExperimentConfig) -> dict[str, object]:
+    """``config`` as ``table.key`` overrides (the form ``load_config`` takes)."""
+    return {
+        f"{table}.{key}": value
+        for table, values in config_to_dict(config).items()
+        for key, value in values.items()
+    }
 
 
 def score_best(directory: Path, trials: int) -> dict[str, object]:
@@ -122,11 +167,12 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
     }
 
 
-def _holds_up(heights: list[dict[str, float]]) -> bool:
-    """Whether a controller that scores at height 15 keeps HOLDS_UP of it at every lower one."""
+def _holds_up(heights: list[dict[str, float]], threshold: float) -> bool:
+    """Whether a controller that works at height 15 (a mean E of at least HOLDS_UP of the
+    near-optimal ``threshold``) keeps HOLDS_UP of its mean there at every lower height."""
     at_15 = next(h["mean"] for h in heights if h["wall_height"] == WALL_HEIGHT)
     lower = [h["mean"] for h in heights if h["wall_height"] <= WALL_HEIGHT]
-    return at_15 > 0 and all(mean >= HOLDS_UP * at_15 for mean in lower)
+    return at_15 >= HOLDS_UP * threshold and all(mean >= HOLDS_UP * at_15 for mean in lower)
 
 
 def _spread(values: list[float]) -> dict[str, float]:
@@ -143,16 +189,28 @@ def summarise(scored: dict[str, list[dict[str, object]]], oracle: float) -> dict
     threshold = NEAR_OPTIMAL * oracle
     summary: dict[str, object] = {"oracle_median": oracle, "near_optimal_threshold": threshold}
     for name, runs in scored.items():
-        summary[name] = {
-            "populations": len(runs),
-            "near_optimal": sum(r["mean"] >= threshold for r in runs),
-            "holds_up_below_15": sum(_holds_up(r["generalisation"]) for r in runs),
-            "mean": _spread([r["mean"] for r in runs]),
-            "worst": _spread([r["worst"] for r in runs]),
-            "best_trial": _spread([r["best_trial"] for r in runs]),
-            "tactile_change": _spread([r["tactile_change"] for r in runs]),
-        }
+        if name.startswith(f"{ABLATIONS_DIR}/"):
+            continue
+        summary[name] = _counts(runs, threshold)
+    summary["ablations"] = {
+        name.split("/", 1)[1]: _counts(runs, threshold)
+        for name, runs in scored.items()
+        if name.startswith(f"{ABLATIONS_DIR}/")
+    }
     return summary
+
+
+def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object]:
+    """The claims counted over one experiment's populations."""
+    return {
+        "populations": len(runs),
+        "near_optimal": sum(r["mean"] >= threshold for r in runs),
+        "holds_up_below_15": sum(_holds_up(r["generalisation"], threshold) for r in runs),
+        "mean": _spread([r["mean"] for r in runs]),
+        "worst": _spread([r["worst"] for r in runs]),
+        "best_trial": _spread([r["best_trial"] for r in runs]),
+        "tactile_change": _spread([r["tactile_change"] for r in runs]),
+    }
 
 
 def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
@@ -160,7 +218,10 @@ def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
 
 
 def _markdown(
-    summary: dict[str, object], scored: dict[str, list[dict[str, object]]], trials: int
+    summary: dict[str, object],
+    scored: dict[str, list[dict[str, object]]],
+    trials: int,
+    ablation_settings: dict[str, dict[str, object]],
 ) -> str:
     fixed, varying = summary["fixed"], summary["varying"]
 
@@ -176,8 +237,9 @@ def _markdown(
         "",
         f"Near-optimal: a best controller whose mean E over {trials} fresh trials at height "
         f"15 is at least {NEAR_OPTIMAL:.0%} of the pose oracle's median ({oracle:.1f}): "
-        f"{threshold:.1f}. Holds up below 15: its mean E at every height from 5 to 15 at least "
-        f"{HOLDS_UP:.0%} of its mean at 15. Spreads: median (min to max) over the populations.",
+        f"{threshold:.1f}. Holds up below 15: a mean E of at least {HOLDS_UP * threshold:.1f} at "
+        f"15, and at every height from 5 to 15 at least {HOLDS_UP:.0%} of its mean at 15. "
+        "Spreads: median (min to max) over the populations.",
         "",
         "| claim | the paper | fixed height 15 | heights from [5, 40] |",
         "| --- | --- | --- | --- |",
@@ -192,13 +254,31 @@ def _markdown(
                 ("worst trial at height 15", "not given", both("worst")),
             )
         ),
+    ]
+    if summary["ablations"]:
+        lines += [
+            "",
+            "Ablations: the fixed-height experiment, the same seeds, one open choice undone.",
+            "",
+            "| ablation | settings | near-optimal | mean E at 15 | best trial |",
+            "| --- | --- | --- | --- | --- |",
+            f"| none (ours) | defaults | {fixed['near_optimal']} of {fixed['populations']} | "
+            f"{_range(fixed['mean'])} | {_range(fixed['best_trial'])} |",
+        ]
+        for name, s in summary["ablations"].items():
+            settings = ", ".join(f"{k} = {v}" for k, v in ablation_settings[name].items())
+            lines.append(
+                f"| {name} | {settings} | {s['near_optimal']} of {s['populations']} | "
+                f"{_range(s['mean'])} | {_range(s['best_trial'])} |"
+            )
+    lines += [
         "",
         "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | holds up |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, runs in scored.items():
         for r in runs:
-            holds = "yes" if _holds_up(r["generalisation"]) else "no"
+            holds = "yes" if _holds_up(r["generalisation"], threshold) else "no"
             cells = [
                 f"{name}/{Path(r['run']).name}",
                 f"{r['evolved_fitness']:.1f}",
@@ -218,23 +298,36 @@ def reproduce(
     populations: int = POPULATIONS,
     generations: int | None = None,
     config: ExperimentConfig | None = None,
+    ablations: dict[str, dict[str, object]] | None = None,
+    ablation_generations: int | None = None,
     trials: int = SCORE_TRIALS,
     oracle_trials: int = ORACLE_TRIALS,
     executor: Executor | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, object]:
-    """Evolve (or resume) both experiments into ``out``, score every population's best and write
-    results.json and results.md."""
+    """Evolve (or resume) both experiments into ``out`` (and each of ``ablations``: name ->
+    overrides of the fixed-height experiment), score every population's best and write
+    results.json, results.md and report.html."""
     out = Path(out)
     base = config or load_config()
     generations = generations or base.run.generations
-    runs = evolve_all(out, base, populations, generations, executor=executor, report=report)
+    runs = evolve_all(
+        out,
+        base,
+        populations,
+        generations,
+        ablations=ablations,
+        ablation_generations=ablation_generations,
+        executor=executor,
+        report=report,
+    )
     report(f"scoring every population's best on {trials} fresh trials")
     scored = {name: [score_best(d, trials) for d in dirs] for name, dirs in runs.items()}
     oracle = float(np.median(best_attainable_scores(oracle_trials, seed=SCORE_SEED)))
     summary = summarise(scored, oracle)
-    results = {"summary": summary, "runs": scored, "trials": trials}
+    results = {"summary": summary, "runs": scored, "trials": trials, "ablations": ablations or {}}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
-    write_text(out / "results.md", _markdown(summary, scored, trials))
+    settings = ablations or {}
+    write_text(out / "results.md", _markdown(summary, scored, trials, settings))
     write_report(out)
     return results

@@ -171,12 +171,14 @@ def _generalise(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     from sagabot.evolution.config import load_config, parse_overrides
-    from sagabot.evolution.reproduce import reproduce
+    from sagabot.evolution.reproduce import ABLATIONS, reproduce
 
     if args.executor != "ray" and args.address:
         raise ValueError("--address needs --executor ray")
     config = load_config(args.config, parse_overrides(args.set))
-    options = _given(args, "populations", "generations", "trials")
+    options = _given(args, "populations", "generations", "trials", "ablation_generations")
+    if args.ablations:
+        options["ablations"] = ABLATIONS
     with _executor(args) as executor:
         results = reproduce(args.out, config=config, executor=executor, report=_progress, **options)
     summary = results["summary"]
@@ -626,6 +628,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="TABLE.KEY=VALUE", help="as for evolve"
     )
     repro.add_argument("--trials", type=_positive_int, help="fresh trials per best (default 32)")
+    repro.add_argument(
+        "--ablations",
+        action="store_true",
+        help="also the fixed-height experiment with each of our open choices undone (gain 1, "
+        "crossover rate 1), the same seeds",
+    )
+    repro.add_argument("--ablation-generations", type=_positive_int, help="default: --generations")
     repro.add_argument("--workers", type=_non_negative, help="as for evolve")
     repro.add_argument("--executor", choices=("local", "ray"), default="local")
     repro.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
