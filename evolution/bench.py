@@ -18,7 +18,7 @@ from sagabot.evolution.controller.handwritten import pose_oracle
 from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.saga.crossover import saga_crossover, tokenize
 from sagabot.evolution.saga.lcs import lcs_table_reference
-from sagabot.evolution.task import STEPS, Task, TrialParams
+from sagabot.evolution.task import PAPER_FITNESS, STEPS, FitnessParams, Task, TrialParams
 from sagabot.evolution.trial import run_trial
 from sagabot.hal.sim import SimBackend
 from sagabot.model.params import (
@@ -267,11 +267,16 @@ def bench_eyes(n: int = 200, *, seed: int = 1993) -> EyesBench:
 
 
 def best_attainable_scores(
-    n: int = 480, *, steps: int = STEPS, seed: int = 0, wall_height: float = WALL_HEIGHT
+    n: int = 480,
+    *,
+    steps: int = STEPS,
+    seed: int = 0,
+    wall_height: float = WALL_HEIGHT,
+    fitness: FitnessParams = PAPER_FITNESS,
 ) -> np.ndarray:
     """(n,) E of the pose oracle (``handwritten.pose_oracle``) from near-wall starts: what the
     drive, the noise and the start distribution let the best controller score."""
-    task = Task(TrialParams(trials=1, steps=steps, wall_height=wall_height))
+    task = Task(TrialParams(trials=1, steps=steps, wall_height=wall_height), fitness)
     draws = task.draw(np.random.default_rng(seed), n)
     with SimBackend(n) as robots:
         oracle = Controller(act=lambda _sensors: pose_oracle(robots.pose()))

@@ -116,10 +116,9 @@ def _analysis_sections(directory: Path) -> list[str]:
     lesions = []
     for name, v in a["lesions"].items():
         low, high = v["change_ci95"]
+        interval = "too few trials" if low is None else f"[{low:+.2f}, {high:+.2f}]"
         change = f"{v['change']:+.2f}"
-        lesions.append(
-            [name, f"{v['worst']:.2f}", f"{v['mean']:.2f}", change, f"[{low:+.2f}, {high:+.2f}]"]
-        )
+        lesions.append([name, f"{v['worst']:.2f}", f"{v['mean']:.2f}", change, interval])
     state = a["rphi"]
     attractors = ", ".join(
         f"r {x['r']:.1f}, φ {x['phi']:.2f} ({x['share']:.0%})" for x in state["attractors"]
@@ -136,9 +135,14 @@ def _analysis_sections(directory: Path) -> list[str]:
         + "<h3>Lesions</h3>"
         + _table(["silenced", "worst", "mean", "change of mean E", "95% interval"], lesions)
         + f"<h3>rφ state space</h3><p>{state['regions']} regions; attractors at {attractors}; "
-        f"agreement of predicted and empirical moves {state['agreement']['mean_cosine']:.2f} "
-        "(mean cosine).</p>" + figures
+        f"agreement of predicted and empirical moves: {_agreement(state['agreement'])}.</p>"
+        + figures
     ]
+
+
+def _agreement(agreement: dict[str, object]) -> str:
+    cosine = agreement["mean_cosine"]
+    return "no step moved" if cosine is None else f"mean cosine {cosine:.2f}"
 
 
 def _reproduction_sections(directory: Path) -> list[str]:

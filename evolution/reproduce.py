@@ -323,7 +323,10 @@ def reproduce(
     )
     report(f"scoring every population's best on {trials} fresh trials")
     scored = {name: [score_best(d, trials) for d in dirs] for name, dirs in runs.items()}
-    oracle = float(np.median(best_attainable_scores(oracle_trials, seed=SCORE_SEED)))
+    # The yardstick under the run's trial length and E.
+    steps, fitness = base.trials.steps, base.fitness
+    best = best_attainable_scores(oracle_trials, steps=steps, seed=SCORE_SEED, fitness=fitness)
+    oracle = float(np.median(best))
     summary = summarise(scored, oracle)
     results = {"summary": summary, "runs": scored, "trials": trials, "ablations": ablations or {}}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")

@@ -138,9 +138,8 @@ def _analyse(args: argparse.Namespace) -> int:
         print(f"{name + ':':9s} worst {s['worst']:.2f}, mean {s['mean']:.2f} ({size})")
     print(f"lesions over {r['trials']} trials: fitness, and the mean change of E [95% interval]")
     for name, lesion in r["lesions"].items():
-        low, high = lesion["change_ci95"]
         fitness = f"worst {lesion['worst']:6.2f}  mean {lesion['mean']:6.2f}"
-        print(f"  {name:9s} {fitness}  change {lesion['change']:+6.2f} [{low:+.2f}, {high:+.2f}]")
+        print(f"  {name:9s} {fitness}  change {lesion['change']:+6.2f} {_interval(lesion)}")
     heights = r["generalisation"]
     low = min(heights, key=lambda h: h["worst"])
     span = f"{heights[0]['wall_height']:g}-{heights[-1]['wall_height']:g}"
@@ -150,9 +149,15 @@ def _analyse(args: argparse.Namespace) -> int:
         f"r {a['r']:.1f} φ {a['phi']:.2f} ({a['share']:.0%})" for a in state["attractors"][:3]
     )
     agree = state["agreement"]["mean_cosine"]
-    print(f"rφ: {state['regions']} regions, attractors at {near}; agreement {agree:.2f}")
+    agreement = "no step moved" if agree is None else f"agreement {agree:.2f}"
+    print(f"rφ: {state['regions']} regions, attractors at {near}; {agreement}")
     print(f"analysis:   {made.out / 'analysis.json'} ({r['seconds']:.0f} s)")
     return 0
+
+
+def _interval(lesion: dict[str, object]) -> str:
+    low, high = lesion["change_ci95"]
+    return "[no interval: too few trials]" if low is None else f"[{low:+.2f}, {high:+.2f}]"
 
 
 def _generalise(args: argparse.Namespace) -> int:

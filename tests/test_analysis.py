@@ -69,12 +69,15 @@ def test_a_network_that_steers_by_touch_is_hurt_by_the_tactile_lesion(facing_the
 
 
 def test_pruning_removes_a_dead_unit_and_keeps_the_pathway_that_matters(facing_the_wall):
-    """Unit 14 listens to the right eye and to itself but drives nothing: it must go."""
+    """Unit 14 listens to the right eye (twice over) and to itself but drives nothing: it must
+    go, each of its links counted."""
     draws, task = facing_the_wall
-    dead = [(PR, 14, EX), (14, 14, EX)]
+    dead = [(PR, 14, EX), (PR, 14, EX), (14, 14, EX)]
     pruned = prune(touch_steerer(dead, extra_hidden=1), draws, task)
     assert pruned.removed_units == [14]
-    assert all(link in pruned.removed_links for link in map(list, dead))
+    assert pruned.removed_links.count([PR, 14, EX]) == 2 and [14, 14, EX] in pruned.removed_links
+    kept_count = len(pruned.network.links)
+    assert kept_count + len(pruned.removed_links) == len(TOUCH_LINKS) + len(dead)
     kept = {tuple(link) for link in pruned.network.links.tolist()}
     assert (FB, H, EX) in kept and (H, H, EX) in kept  # the touch and the latch
     assert pruned.network.n_hidden == 2

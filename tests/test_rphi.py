@@ -8,7 +8,7 @@ import pytest
 
 from sagabot.evolution.analysis import rphi
 from sagabot.evolution.controller.genotype import Eyes
-from sagabot.evolution.controller.network import EXCITATORY, Network
+from sagabot.evolution.controller.network import EXCITATORY, INHIBITORY, Network, NetworkParams
 from sagabot.model.eyes import SAMPLE_OFFSETS
 from sagabot.model.params import ARENA_RADIUS, EYE_HEIGHT
 
@@ -84,6 +84,22 @@ def test_the_clamped_network_settles_at_its_steady_state():
     """Left eye to L+ alone, noise off: L+ = tanh(2 tanh(left)), and nothing drives the rest."""
     network = Network(0, [(6, 8, EXCITATORY)])
     pairs = np.array([[0.5, 0.0], [1.0, 0.25], [0.0, 1.0]])
-    motors = rphi.clamped_motors(network, pairs)
+    motors = rphi.clamped_motors(network, pairs, NetworkParams(noise=0.0))
     np.testing.assert_allclose(motors[:, 0], np.tanh(2 * np.tanh(pairs[:, 0])), rtol=1e-12)
     np.testing.assert_array_equal(motors[:, 1], 0.0)
+
+
+def test_the_clamped_response_is_what_the_robot_gets_and_noise_starts_loops():
+    """The wheels the robot gets are the last time-slice's of each control timestep: a unit
+    that a two-slice loop switches on and off every slice drives them as the robot sees it.
+    And a self-exciting loop that only noise starts (unit 12 -> 12 -> L+) is started."""
+    flicker = Network(1, [(6, 12, EXCITATORY), (12, 6, INHIBITORY), (12, 8, EXCITATORY)])
+    quiet = NetworkParams(noise=0.0)
+    from sagabot.evolution.controller.network import NetworkBatch
+
+    batch = NetworkBatch([flicker], np.zeros(1, dtype=np.uint64), quiet)
+    seen = [batch.step(np.zeros((1, 6)), np.array([[1.0, 0.0]]))[0, 0] for _ in range(50)]
+    predicted = rphi.clamped_motors(flicker, np.array([[1.0, 0.0]]), quiet)[0, 0]
+    assert predicted == pytest.approx(np.mean(seen[-25:]), abs=1e-12)
+    latch = Network(1, [(12, 12, EXCITATORY), (12, 8, EXCITATORY)])
+    assert rphi.clamped_motors(latch, np.array([[0.0, 0.0]]))[0, 0] > 0.9

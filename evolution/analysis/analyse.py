@@ -37,7 +37,7 @@ from sagabot.evolution.figures import (
 from sagabot.evolution.replay import replay
 from sagabot.evolution.report import write_report
 from sagabot.evolution.source import Saved, load_controller, save_controller
-from sagabot.evolution.task import Task, TrialParams
+from sagabot.evolution.task import Task, TrialDraws, TrialParams
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
 
@@ -169,7 +169,7 @@ def analyse(
 
 
 def _state_space(
-    out: Path, saved: Saved, original: Variant, draws, task: Task, wall_height: float
+    out: Path, saved: Saved, original: Variant, draws: TrialDraws, task: Task, wall_height: float
 ) -> tuple[dict[str, object], list[Path]]:
     """The rφ figures of the controller's own eyes, and what analysis.json says of them."""
     grid = rphi.Grid.default()
@@ -225,8 +225,9 @@ def _state_space(
         ],
         "agreement": agreement,
         "agreement_definition": (
-            "over the trials' steps where both moves are not still: the cosine between the "
-            "empirical and the predicted move of the left eye in (r / 20, phi / 2 pi)"
+            "over the trials' steps where the left eye moved: the cosine between the empirical "
+            "and the predicted move of the left eye in (r / 20, phi / 2 pi), 0 where the field "
+            "predicts no move"
         ),
     }
     return summary, files

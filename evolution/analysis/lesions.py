@@ -1,6 +1,7 @@
-"""Lesions of a controller's inputs (the paper's claim that the best controllers do not use
-touch): all six tactile inputs silenced together, then each input alone, then each
-photoreceptor, each scored on the original's trials."""
+"""Lesions of a controller's senses (the paper's claim that the best controllers do not use
+touch): all six tactile sensors silenced together, then each sensor alone, then each
+photoreceptor, each scored on the original's trials. A silenced sensor reads 0; its input unit
+still takes its incoming links and noise (evolution may have made it an interneuron)."""
 
 from __future__ import annotations
 

@@ -6,12 +6,14 @@ original's.
 Each round scores every single removal in one batch; the removals that stay within the tolerance
 are then tried together, least harmful first, as cumulative sets (one batch again), and the
 largest set that still holds is kept. Rounds repeat until no removal holds. Finally the hidden
-units that no link touches are dropped and the others renumbered, and that network is scored.
+units that no link touches are dropped and the others renumbered, if that network still holds
+(a unit's noise follows its number), and the network kept is scored.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 
 import numpy as np
 
@@ -99,11 +101,19 @@ def prune(
         if not kept:  # the best single removal held on its own
             kept = [sets[0]]
         network = network.without_links(max(kept, key=len))
+    # Dropping the idle hidden units renumbers the others, and a unit's noise follows its
+    # number: the compacted network is kept only if it still holds on the original's trials.
     compact, renumber = network.compact()
-    score = run_variants([variant(compact)], draws, task, params)[0]
-    remaining = {tuple(link) for link in network.links.tolist()}
-    removed_links = [
-        link for link in original.network.links.tolist() if tuple(link) not in remaining
-    ]
+    scores = run_variants([variant(network), variant(compact)], tile(draws, 2), task, params)
+    if not _holds(scores[1], baseline, tolerance):
+        compact, renumber = network, {u: u for u in range(network.n_units)}
+        scores[1] = scores[0]
+    left = Counter(map(tuple, network.links.tolist()))
+    removed_links = []
+    for link in original.network.links.tolist():
+        if left[tuple(link)]:
+            left[tuple(link)] -= 1
+        else:
+            removed_links.append(link)
     removed_units = [u for u in range(FIRST_HIDDEN, original.network.n_units) if u not in renumber]
-    return Pruned(compact, score, removed_links, removed_units, renumber, rounds, tolerance)
+    return Pruned(compact, scores[1], removed_links, removed_units, renumber, rounds, tolerance)

@@ -10,9 +10,10 @@ the arena centre are outside the space (NaN in the maps).
 - **Intensity maps**: each eye's value over its own (r, φ), read with the simulator's ray casting,
   every grid point a robot of one batch.
 - **Regions**: over the left eye's (r, φ), the distinct (left, right) input pairs.
-- **Predicted field**: the network with its inputs clamped at a region's pair (touch off, noise
-  off) run to its steady state or cycle; the mean wheel commands of its last slices, through the
-  drive's kinematics without physics, give the move in rφ from each grid point. Attractors: where
+- **Predicted field**: the network with its inputs clamped at a region's pair (touch off) run to
+  its steady state or cycle; its mean wheel commands (over its last timesteps and several noise
+  streams), through the drive's kinematics without physics, give the move in rφ from each grid
+  point. Attractors: where
   the field, followed from every grid point, ends up.
 - **Empirical trajectories**: simulated trials' poses mapped into the left eye's (r, φ), and the
   agreement of each empirical step with the predicted move from where it started.
@@ -26,14 +27,11 @@ import numpy as np
 
 from sagabot.evolution.controller.genotype import Eyes
 from sagabot.evolution.controller.network import (
-    FIRST_HIDDEN,
-    FIRST_OUTPUT,
     N_PHOTO,
     N_TACTILE,
     Network,
     NetworkBatch,
     NetworkParams,
-    motors_from_outputs,
 )
 from sagabot.hal.gantry.kinematics import step_pose
 from sagabot.hal.sim import SimBackend
@@ -42,9 +40,11 @@ from sagabot.model.params import ARENA_RADIUS, MAX_CENTRE_DISTANCE, ROBOT_RADIUS
 #: The grid: r from 0 to the arena radius, φ over a full turn.
 R_POINTS = 41
 PHI_POINTS = 72
-#: Network time-slices run with clamped inputs, and the last of them averaged (a cycle's mean).
-SETTLE_SLICES = 200
-AVERAGE_SLICES = 100
+#: Control timesteps the network runs with clamped inputs, the last of them averaged (a cycle's
+#: mean), over this many noise streams.
+SETTLE_STEPS = 50
+AVERAGE_STEPS = 25
+NOISE_KEYS = 8
 #: Steps the predicted field is followed to find its attractors, and the distance (in the
 #: normalised space: r / 20, φ / 2π) within which end points are one attractor.
 FOLLOW_STEPS = 150
@@ -139,19 +139,22 @@ def regions(grid: Grid, eyes: Eyes, wall_height: float) -> Regions:
 def clamped_motors(
     network: Network, pairs: np.ndarray, params: NetworkParams | None = None
 ) -> np.ndarray:
-    """(K, 2) the mean wheel commands of ``network`` with its photoreceptors clamped at each of
-    ``pairs`` (K, 2) and no touch, noise off, over the last AVERAGE_SLICES of SETTLE_SLICES."""
-    quiet = dataclasses.replace(params or NetworkParams(), noise=0.0)
+    """(K, 2) the likeliest wheel commands of ``network`` with its photoreceptors clamped at each
+    of ``pairs`` (K, 2) and no touch: the commands the robot would get (the last time-slice of
+    each control timestep), averaged over the last AVERAGE_STEPS of SETTLE_STEPS and over
+    NOISE_KEYS noise streams, so that a loop the noise starts is started as it is in a trial."""
     k = len(pairs)
-    batch = NetworkBatch([network] * k, np.zeros(k, dtype=np.uint64), quiet)
-    photo = np.asarray(pairs, dtype=np.float64).reshape(k, N_PHOTO)
-    inputs = np.concatenate([np.zeros((k, N_TACTILE)), photo], axis=1)
-    total = np.zeros((k, 2))
-    for s in range(SETTLE_SLICES):
-        activity = batch.tick(inputs)
-        if s >= SETTLE_SLICES - AVERAGE_SLICES:
-            total += motors_from_outputs(activity[:, FIRST_OUTPUT:FIRST_HIDDEN])
-    return total / AVERAGE_SLICES
+    batch = NetworkBatch(
+        [network] * (k * NOISE_KEYS), np.arange(k * NOISE_KEYS, dtype=np.uint64), params
+    )
+    photo = np.repeat(np.asarray(pairs, dtype=np.float64).reshape(k, N_PHOTO), NOISE_KEYS, axis=0)
+    touch = np.zeros((k * NOISE_KEYS, N_TACTILE))
+    total = np.zeros((k * NOISE_KEYS, 2))
+    for s in range(SETTLE_STEPS):
+        motors = batch.step(touch, photo)
+        if s >= SETTLE_STEPS - AVERAGE_STEPS:
+            total += motors
+    return (total / AVERAGE_STEPS).reshape(k, NOISE_KEYS, 2).mean(axis=1)
 
 
 def _normalised(rphi: np.ndarray) -> np.ndarray:
@@ -271,9 +274,10 @@ def _clusters(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def agreement(trajectories: np.ndarray, predictor: Predictor) -> dict[str, float]:
     """How well the predicted field foretells simulated trials: over every step of
-    ``trajectories`` (T + 1, N, 3) whose empirical and predicted moves are not still, the mean
-    cosine between the two moves in the normalised (r / 20, φ / 2π) space, and the fraction of
-    steps within 45 degrees."""
+    ``trajectories`` (T + 1, N, 3) where the robot's eye moved, the mean cosine between the
+    empirical and the predicted move in the normalised (r / 20, φ / 2π) space (0 where the field
+    predicts none), and the fraction of those steps within 45 degrees; ``still_steps`` the steps
+    left out, where the eye did not move."""
     before = trajectories[:-1].reshape(-1, 3)
     after = trajectories[1:].reshape(-1, 3)
     mount = predictor.eyes.mount
@@ -281,10 +285,17 @@ def agreement(trajectories: np.ndarray, predictor: Predictor) -> dict[str, float
     empirical = _delta(start, eye_rphi(after, mount))
     predicted = _delta(start, eye_rphi(predictor.step(before), mount))
     a, b = np.hypot(*empirical.T), np.hypot(*predicted.T)
-    moving = (a > STILL) & (b > STILL)
-    cosine = (empirical[moving] * predicted[moving]).sum(axis=1) / (a[moving] * b[moving])
+    moving = a > STILL
+    # A step the field predicts no move for, where the robot moved, agrees not at all.
+    cosine = np.zeros(int(moving.sum()))
+    both = b[moving] > STILL
+    e, p = empirical[moving][both], predicted[moving][both]
+    cosine[both] = (e * p).sum(axis=1) / (a[moving][both] * b[moving][both])
+    if not moving.any():
+        return {"mean_cosine": None, "within_45_degrees": None, "steps": 0, "still_steps": 0}
     return {
-        "mean_cosine": float(cosine.mean()) if moving.any() else float("nan"),
-        "within_45_degrees": float((cosine > np.cos(np.pi / 4)).mean()) if moving.any() else 0.0,
+        "mean_cosine": float(cosine.mean()),
+        "within_45_degrees": float((cosine > np.cos(np.pi / 4)).mean()),
         "steps": int(moving.sum()),
+        "still_steps": int((~moving).sum()),
     }

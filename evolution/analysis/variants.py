@@ -21,8 +21,10 @@ from sagabot.hal.sim import SimBackend
 #: Resamples of the bootstrap intervals, and their fixed seed (the intervals are reproducible).
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 1993
-#: The intervals' coverage.
+#: The intervals' coverage, and the fewest trials a percentile bootstrap gets one from (below,
+#: it covers far less than it says).
 INTERVAL = 0.95
+MIN_INTERVAL_TRIALS = 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,10 +89,13 @@ def run_variants(
 
 def change_interval(
     original: np.ndarray, variant: np.ndarray, coverage: float = INTERVAL
-) -> tuple[float, float, float]:
+) -> tuple[float, float | None, float | None]:
     """The mean change of E from ``original`` to ``variant`` (paired trial by trial) and a
-    bootstrap percentile interval of it at ``coverage``: (change, low, high)."""
+    bootstrap percentile interval of it at ``coverage``: (change, low, high); no interval
+    (None, None) from fewer than MIN_INTERVAL_TRIALS trials, where it would claim too much."""
     differences = np.asarray(variant, dtype=np.float64) - np.asarray(original, dtype=np.float64)
+    if differences.size < MIN_INTERVAL_TRIALS:
+        return float(differences.mean()), None, None
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     picks = rng.integers(0, differences.size, (BOOTSTRAP_RESAMPLES, differences.size))
     means = differences[picks].mean(axis=1)

@@ -83,8 +83,9 @@ def from_networks(
     """The controllers of N = len(networks) x ``trials`` robots: robot p * trials + t runs
     network p with eyes p (its trial t), the networks' noise keyed by ``keys`` (N,).
 
-    ``silenced`` (len(networks), 8) bool: the input units of each network held at 0 whatever
-    its sensors say (a lesion: the paper's 6 tactile inputs, then the 2 photoreceptors).
+    ``silenced`` (len(networks), 8) bool: the sensors of each network's input units read as 0
+    whatever they sense (a lesion of the paper's 6 tactile inputs, then the 2 photoreceptors);
+    the units themselves still take their incoming links and their noise.
     """
     if len(eyes) != len(networks):
         raise ValueError(f"{len(eyes)} eye settings for {len(networks)} networks")
