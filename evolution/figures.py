@@ -41,6 +41,8 @@ TRANSFER_ALONE_SIZE = (5.5, 5.0)
 ACTIVITY_WIDTH = 8.0
 ACTIVITY_ROW = 0.55
 ACTIVITY_MARGIN = 1.0
+#: The field's arrows, as a fraction of each rφ axis.
+FIELD_ARROW = 0.03
 #: One rφ panel, inches, and the colour of the (r, φ) no pose reaches.
 RPHI_PANEL = (6.5, 4.5)
 UNREACHABLE = "#d9c9a8"
@@ -383,7 +385,8 @@ def plot_rphi_regions(
     ax.set_facecolor(UNREACHABLE)
     colours = _pair_colours(pairs)
     image = np.where(labels[..., None] >= 0, colours[np.maximum(labels, 0)], np.nan)
-    extent = (0, 2 * np.pi, r[0], r[-1])
+    phi_edges, r_edges = _cell_edges(phi), _cell_edges(r)
+    extent = (phi_edges[0], phi_edges[-1], r_edges[0], r_edges[-1])  # as pcolormesh's cells
     ax.imshow(image, origin="lower", aspect="auto", interpolation="nearest", extent=extent)
     _rphi_axes(ax, r, phi, f"{title}: {len(pairs)} regions")
     return _save(figure, path)
@@ -416,10 +419,13 @@ def plot_rphi_field(
     _faint(ax, r, phi, background)
     rr, pp = np.meshgrid(r[::every], phi[::every], indexing="ij")
     dr, dphi = moves[::every, ::every, 0], moves[::every, ::every, 1]
+    # Every arrow the same length in the normalised space (r / 20, φ / 2π), drawn in data units
+    # so that it points where a trajectory in the same axes goes; the colour is the speed.
     length = np.hypot(dr, dphi)
-    scale = np.where(length > 0, 1.0 / np.maximum(length, 1e-12), 0.0)
-    arrows = {"cmap": "viridis", "angles": "uv", "pivot": "mid", "width": 0.003, "headwidth": 3.0}
-    ax.quiver(pp, rr, dphi * scale, dr * scale, length, **arrows)
+    scale = np.where(length > 0, FIELD_ARROW / np.maximum(length, 1e-12), 0.0)
+    u, v = dphi * scale * 2 * np.pi, dr * scale * (r[-1] - r[0])
+    arrows = {"angles": "xy", "scale_units": "xy", "scale": 1.0, "pivot": "mid"}
+    ax.quiver(pp, rr, u, v, length, cmap="viridis", width=0.003, headwidth=3.0, **arrows)
     if len(attractors):
         ax.plot(attractors[:, 1], attractors[:, 0], "x", color="red", ms=12, mew=3)
     _rphi_axes(ax, r, phi, title)

@@ -127,7 +127,9 @@ def _analyse(args: argparse.Namespace) -> int:
 
     if not Path(args.source).exists():
         raise ValueError(f"{args.source} does not exist: give a run directory or a controller JSON")
-    out = args.out or (f"{args.source}/analysis" if Path(args.source).is_dir() else "out/analysis")
+    source = Path(args.source)
+    beside = source / "analysis" if source.is_dir() else source.with_name(f"{source.stem}_analysis")
+    out = args.out or beside
     made = analyse(
         args.source, out, **_given(args, "trials", "wall_height", "seed"), report=_progress
     )
@@ -607,7 +609,9 @@ def build_parser() -> argparse.ArgumentParser:
         "analyse", help="look inside an evolved controller: lesions, pruning, heights, diagrams"
     )
     analysis.add_argument("source", help="a run directory (its best.json) or a controller JSON")
-    analysis.add_argument("--out", help="output folder (default: SOURCE/analysis or out/analysis)")
+    analysis.add_argument(
+        "--out", help="output folder (default: DIR/analysis, or NAME_analysis beside NAME.json)"
+    )
     analysis.add_argument("--trials", type=_positive_int, help="trials per variant (default 32)")
     analysis.add_argument("--wall-height", type=_positive_float, help="default 15")
     analysis.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
