@@ -23,14 +23,19 @@ import numpy as np
 
 from sagabot.evolution.analysis.generalisation import generalisation
 from sagabot.evolution.analysis.lesions import lesion_variants
-from sagabot.evolution.analysis.variants import Variant, change_interval, run_variants, tile
+from sagabot.evolution.analysis.variants import (
+    Variant,
+    change_interval,
+    fresh_task,
+    run_variants,
+    tile,
+)
 from sagabot.evolution.bench import best_attainable_scores
 from sagabot.evolution.config import VARYING, ExperimentConfig, config_to_dict, load_config
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
 from sagabot.evolution.report import write_report
 from sagabot.evolution.source import load_controller
-from sagabot.evolution.task import Task, TrialParams
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
 
@@ -146,7 +151,7 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
     """A run's best controller on the fresh trials: fitness at 15, tactile lesion, heights."""
     saved = load_controller(directory)
     params = saved.config.network
-    task = Task(TrialParams(trials=trials, steps=saved.config.trials.steps), saved.config.fitness)
+    task = fresh_task(saved.config, trials, WALL_HEIGHT)
     draws = task.draw(np.random.default_rng(SCORE_SEED), 1)
     original = Variant("original", saved.eyes, saved.network)
     tactile = lesion_variants(original)[0]

@@ -24,7 +24,13 @@ from sagabot.evolution.analysis.diagram import write_network_diagram
 from sagabot.evolution.analysis.generalisation import generalisation
 from sagabot.evolution.analysis.lesions import lesion_table, lesion_variants
 from sagabot.evolution.analysis.pruning import TOLERANCE, prune
-from sagabot.evolution.analysis.variants import Variant, run_trace, run_variants, tile
+from sagabot.evolution.analysis.variants import (
+    Variant,
+    fresh_task,
+    run_trace,
+    run_variants,
+    tile,
+)
 from sagabot.evolution.config import to_toml
 from sagabot.evolution.controller.network import FIRST_HIDDEN, Network
 from sagabot.evolution.figures import (
@@ -37,7 +43,7 @@ from sagabot.evolution.figures import (
 from sagabot.evolution.replay import replay
 from sagabot.evolution.report import write_report
 from sagabot.evolution.source import Saved, load_controller, save_controller
-from sagabot.evolution.task import Task, TrialDraws, TrialParams
+from sagabot.evolution.task import Task, TrialDraws
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
 
@@ -61,13 +67,6 @@ def _network_summary(network: Network) -> dict[str, int]:
     return {"links": len(network.links), "hidden_units": network.n_units - FIRST_HIDDEN}
 
 
-def _task(saved: Saved, trials: int, wall_height: float) -> Task:
-    steps = saved.config.trials.steps
-    return Task(
-        TrialParams(trials=trials, steps=steps, wall_height=wall_height), saved.config.fitness
-    )
-
-
 def analyse(
     source: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -84,7 +83,7 @@ def analyse(
     started = time.perf_counter()
     saved = load_controller(source)
     params = saved.config.network
-    task = _task(saved, trials, wall_height)
+    task = fresh_task(saved.config, trials, wall_height)
     draws = task.draw(np.random.default_rng(seed), 1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -247,7 +246,7 @@ def generalise(
     curves = {}
     for source in sources:
         saved = load_controller(source)
-        task = _task(saved, trials, WALL_HEIGHT)
+        task = fresh_task(saved.config, trials, WALL_HEIGHT)
         draws = task.draw(np.random.default_rng(seed), 1)
         label = _label(Path(source), curves)
         variant = Variant(label, saved.eyes, saved.network)

@@ -96,13 +96,40 @@ def _reachable(poses: np.ndarray) -> np.ndarray:
     return np.hypot(poses[:, 0], poses[:, 1]) <= MAX_CENTRE_DISTANCE
 
 
+class EyeReader:
+    """Both photoreceptors' values of robots put at any poses, on simulated robots kept from
+    call to call (one batch per number of poses)."""
+
+    def __init__(self, eyes: Eyes, wall_height: float) -> None:
+        self.eyes, self.wall_height = eyes, wall_height
+        self._robots: dict[int, SimBackend] = {}
+
+    def read(self, poses: np.ndarray) -> np.ndarray:
+        """(N, 2) both eyes' values of robots at ``poses`` (reachable ones)."""
+        n = len(poses)
+        if n not in self._robots:
+            self._robots[n] = SimBackend(n)
+            self._robots[n].set_eyes(np.full(n, self.eyes.mount), np.full(n, self.eyes.accept))
+        robots = self._robots[n]
+        robots.reset(poses, wall_heights=self.wall_height)
+        return robots.read().photo
+
+    def close(self) -> None:
+        for robots in self._robots.values():
+            robots.close()
+        self._robots.clear()
+
+    def __enter__(self) -> EyeReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def read_eyes(poses: np.ndarray, eyes: Eyes, wall_height: float) -> np.ndarray:
     """(N, 2) both photoreceptors' values of robots at ``poses`` (reachable ones), one batch."""
-    n = len(poses)
-    with SimBackend(n) as robots:
-        robots.set_eyes(np.full(n, eyes.mount), np.full(n, eyes.accept))
-        robots.reset(poses, wall_heights=wall_height)
-        return robots.read().photo
+    with EyeReader(eyes, wall_height) as reader:
+        return reader.read(poses)
 
 
 def intensity_map(grid: Grid, eyes: Eyes, wall_height: float, side: int = 0) -> np.ndarray:
@@ -195,29 +222,17 @@ class Predictor:
         self.params = params
         self.world = world or WorldParams()
         self._cache: dict[tuple[float, float], np.ndarray] = {}
-        self._robots: dict[int, SimBackend] = {}
+        self._reader = EyeReader(eyes, wall_height)
 
     def close(self) -> None:
         """Release the simulated robots it reads the eyes with."""
-        for robots in self._robots.values():
-            robots.close()
-        self._robots.clear()
+        self._reader.close()
 
     def __enter__(self) -> Predictor:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    def read(self, poses: np.ndarray) -> np.ndarray:
-        """(N, 2) both eyes' values at ``poses``, on robots kept from call to call."""
-        n = len(poses)
-        if n not in self._robots:
-            self._robots[n] = SimBackend(n)
-            self._robots[n].set_eyes(np.full(n, self.eyes.mount), np.full(n, self.eyes.accept))
-        robots = self._robots[n]
-        robots.reset(poses, wall_heights=self.wall_height)
-        return robots.read().photo
 
     def motors(self, seen: np.ndarray) -> np.ndarray:
         """(N, 2) the clamped response to each (left, right) pair ``seen`` (N, 2)."""
@@ -230,7 +245,7 @@ class Predictor:
 
     def step(self, poses: np.ndarray) -> np.ndarray:
         """(N, 3) the poses one control timestep on."""
-        seen = self.read(poses)
+        seen = self._reader.read(poses)
         return step_pose(poses, self.motors(seen), self.world.control_dt, self.world)
 
 

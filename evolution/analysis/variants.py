@@ -11,10 +11,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sagabot.evolution.config import ExperimentConfig
 from sagabot.evolution.controller.batch import from_networks
 from sagabot.evolution.controller.genotype import Eyes
 from sagabot.evolution.controller.network import N_INPUTS, Network, NetworkParams
-from sagabot.evolution.task import Task, TrialDraws
+from sagabot.evolution.task import Task, TrialDraws, TrialParams
 from sagabot.evolution.trial import TrialTrace, run_trial
 from sagabot.hal.sim import SimBackend
 
@@ -71,6 +72,15 @@ def run_variants(
 ) -> list[Score]:
     """Each variant's scores on its row of ``draws`` (K, T), all K x T robots as one batch."""
     k, trials = draws.shape
+    scores = _trace(variants, draws, task, params).score.reshape(k, trials)
+    return [Score(row) for row in scores]
+
+
+def _trace(
+    variants: Sequence[Variant], draws: TrialDraws, task: Task, params: NetworkParams | None
+) -> TrialTrace:
+    """The trace of every variant's trials, variant k on row k of ``draws`` (K, T), one batch."""
+    k, trials = draws.shape
     if len(variants) != k:
         raise ValueError(f"{len(variants)} variants but draws for {k}")
     controller = from_networks(
@@ -82,9 +92,7 @@ def run_variants(
         silenced=np.stack([v.silenced for v in variants]),
     )
     with SimBackend(k * trials) as robots:
-        trace = run_trial(robots, controller, task, draws, activity=False)
-    scores = trace.score.reshape(k, trials)
-    return [Score(row) for row in scores]
+        return run_trial(robots, controller, task, draws, activity=False)
 
 
 def change_interval(
@@ -108,13 +116,11 @@ def run_trace(
     variant: Variant, draws: TrialDraws, task: Task, params: NetworkParams | None = None
 ) -> TrialTrace:
     """The trace of one variant's trials on its (1, T) ``draws``: poses, sensors, motors."""
-    controller = from_networks(
-        [variant.eyes],
-        [variant.network],
-        draws.network_keys(),
-        params,
-        trials=draws.shape[1],
-        silenced=variant.silenced[None],
-    )
-    with SimBackend(draws.seeds.size) as robots:
-        return run_trial(robots, controller, task, draws, activity=False)
+    return _trace([variant], draws, task, params)
+
+
+def fresh_task(config: ExperimentConfig, trials: int, wall_height: float) -> Task:
+    """The task a saved controller is analysed on: ``trials`` trials of its run's length at
+    ``wall_height``, scored by its run's E."""
+    steps = config.trials.steps
+    return Task(TrialParams(trials=trials, steps=steps, wall_height=wall_height), config.fitness)
