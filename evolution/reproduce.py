@@ -116,12 +116,14 @@ def evolve_all(
     *,
     ablations: dict[str, dict[str, object]] | None = None,
     ablation_generations: int | None = None,
+    ablation_populations: int | None = None,
     executor: Executor | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, list[Path]]:
     """Every population of both experiments, evolved or resumed to ``generations``; then each
     ablation's (the fixed-height experiment under its overrides, the same seeds) to
-    ``ablation_generations`` (default: ``generations``), in ``out``/ablations/NAME."""
+    ``ablation_generations`` (default: ``generations``) and ``ablation_populations`` (default:
+    ``populations``), in ``out``/ablations/NAME."""
     plan: dict[str, Callable[[int], ExperimentConfig]] = {
         name: lambda k, h=height: _run_config(base, h, k, generations)
         for name, height in EXPERIMENTS.items()
@@ -132,8 +134,16 @@ def evolve_all(
         plan[f"{ABLATIONS_DIR}/{name}"] = lambda k, c=ablated: _run_config(
             c, WALL_HEIGHT, k, length
         )
+    counts = {name: populations for name in EXPERIMENTS}
     return {
-        name: _evolve_set(out, name, config_of, populations, executor, report)
+        name: _evolve_set(
+            out,
+            name,
+            config_of,
+            counts.get(name, ablation_populations or populations),
+            executor,
+            report,
+        )
         for name, config_of in plan.items()
     }
 
@@ -305,6 +315,7 @@ def reproduce(
     config: ExperimentConfig | None = None,
     ablations: dict[str, dict[str, object]] | None = None,
     ablation_generations: int | None = None,
+    ablation_populations: int | None = None,
     trials: int = SCORE_TRIALS,
     oracle_trials: int = ORACLE_TRIALS,
     executor: Executor | None = None,
@@ -323,6 +334,7 @@ def reproduce(
         generations,
         ablations=ablations,
         ablation_generations=ablation_generations,
+        ablation_populations=ablation_populations,
         executor=executor,
         report=report,
     )

@@ -183,7 +183,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.executor != "ray" and args.address:
         raise ValueError("--address needs --executor ray")
     config = load_config(args.config, parse_overrides(args.set))
-    options = _given(args, "populations", "generations", "trials", "ablation_generations")
+    options = _given(
+        args, "populations", "generations", "trials", "ablation_generations", "ablation_populations"
+    )
     if args.ablations:
         options["ablations"] = ABLATIONS
     with _executor(args) as executor:
@@ -644,6 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
         "crossover rate 1), the same seeds",
     )
     repro.add_argument("--ablation-generations", type=_positive_int, help="default: --generations")
+    repro.add_argument("--ablation-populations", type=_positive_int, help="default: --populations")
     repro.add_argument("--workers", type=_non_negative, help="as for evolve")
     repro.add_argument("--executor", choices=("local", "ray"), default="local")
     repro.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
