@@ -12,7 +12,7 @@ import base64
 import html
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from sagabot.evolution.analysis.diagram import network_graph
@@ -175,14 +175,28 @@ def _reproduction_sections(directory: Path) -> list[str]:
     ]
 
 
+def _read(section: Callable[[Path], list[str]], directory: Path, files: str) -> list[str]:
+    """A section from files of a directory, or ValueError naming them when they are not what
+    sagabot writes (hand-edited, truncated, from another version)."""
+    try:
+        return section(directory)
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, IndexError) as error:
+        what = f"missing key {error}" if isinstance(error, KeyError) else str(error)
+        raise ValueError(
+            f"{directory / files}: not as sagabot writes it ({what}); rewrite it with the command "
+            "that made it"
+        ) from error
+
+
 def write_report(directory: str | os.PathLike[str]) -> Path:
-    """Write ``directory``/report.html from what the directory holds; ValueError if nothing."""
+    """Write ``directory``/report.html from what the directory holds; ValueError if nothing,
+    or if a file it reads is malformed."""
     directory = Path(directory)
     sections = [
-        *_run_sections(directory),
+        *_read(_run_sections, directory, "best.json"),
         _video(directory),
-        *_analysis_sections(directory),
-        *_reproduction_sections(directory),
+        *_read(_analysis_sections, directory, "analysis.json"),
+        *_read(_reproduction_sections, directory, "results.json"),
     ]
     sections = [s for s in sections if s]
     if not sections:

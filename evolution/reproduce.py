@@ -35,6 +35,7 @@ from sagabot.evolution.config import VARYING, ExperimentConfig, config_to_dict, 
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
 from sagabot.evolution.report import write_report
+from sagabot.evolution.results import ABLATIONS_DIR, first_reaching, markdown, summarise
 from sagabot.evolution.source import load_controller
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
@@ -49,21 +50,11 @@ ABLATIONS: dict[str, dict[str, object]] = {
     "excitatory-gain-1": {"network.excitatory_weight": 1.0},
     "crossover-rate-1": {"saga.crossover_rate": 1.0},
 }
-ABLATIONS_DIR = "ablations"
 #: Fresh trials each best controller is scored on, and their seed.
 SCORE_TRIALS = 32
 SCORE_SEED = 1993
 #: Trials of the pose oracle, whose median is the best a trial allows (``sagabot bench score``).
 ORACLE_TRIALS = 480
-#: Near-optimal: a best controller whose mean E over the fresh trials at height 15 is at least
-#: this fraction of the pose oracle's median (the best a trial allows).
-NEAR_OPTIMAL = 0.8
-#: Holds up below 15: it works at 15 (a mean E of at least this fraction of the near-optimal
-#: threshold), and at every wall height from 5 up to 15 its mean E is at least this fraction of
-#: its mean at 15.
-HOLDS_UP = 0.5
-#: *paper*: which controllers held up below height 15.
-PAPER_HOLDS_UP = "C1 no, C2 yes; the varying-height ones yes"
 
 
 def _run_config(
@@ -173,6 +164,8 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
         "run": str(directory),
         "evolved_fitness": best["fitness"],
         "generation": best["generation"],
+        "generations": saved.config.run.generations,
+        "reached_level_at": first_reaching(directory),
         "worst": scores[0].worst,
         "mean": scores[0].mean,
         "best_trial": float(scores[0].scores.max()),
@@ -180,131 +173,6 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
         "tactile_change_ci95": [low, high],
         "generalisation": heights,
     }
-
-
-def _holds_up(heights: list[dict[str, float]], threshold: float) -> bool:
-    """Whether a controller that works at height 15 (a mean E of at least HOLDS_UP of the
-    near-optimal ``threshold``) keeps HOLDS_UP of its mean there at every lower height."""
-    at_15 = next(h["mean"] for h in heights if h["wall_height"] == WALL_HEIGHT)
-    lower = [h["mean"] for h in heights if h["wall_height"] <= WALL_HEIGHT]
-    return at_15 >= HOLDS_UP * threshold and all(mean >= HOLDS_UP * at_15 for mean in lower)
-
-
-def _spread(values: list[float]) -> dict[str, float]:
-    array = np.asarray(values, dtype=np.float64)
-    return {
-        "median": float(np.median(array)),
-        "min": float(array.min()),
-        "max": float(array.max()),
-    }
-
-
-def summarise(scored: dict[str, list[dict[str, object]]], oracle: float) -> dict[str, object]:
-    """The paper's claims, counted over the populations."""
-    threshold = NEAR_OPTIMAL * oracle
-    summary: dict[str, object] = {"oracle_median": oracle, "near_optimal_threshold": threshold}
-    for name, runs in scored.items():
-        if name.startswith(f"{ABLATIONS_DIR}/"):
-            continue
-        summary[name] = _counts(runs, threshold)
-    summary["ablations"] = {
-        name.split("/", 1)[1]: _counts(runs, threshold)
-        for name, runs in scored.items()
-        if name.startswith(f"{ABLATIONS_DIR}/")
-    }
-    return summary
-
-
-def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object]:
-    """The claims counted over one experiment's populations."""
-    return {
-        "populations": len(runs),
-        "near_optimal": sum(r["mean"] >= threshold for r in runs),
-        "holds_up_below_15": sum(_holds_up(r["generalisation"], threshold) for r in runs),
-        "mean": _spread([r["mean"] for r in runs]),
-        "worst": _spread([r["worst"] for r in runs]),
-        "best_trial": _spread([r["best_trial"] for r in runs]),
-        "tactile_change": _spread([r["tactile_change"] for r in runs]),
-    }
-
-
-def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
-    return f"{spread['median']:{fmt}} ({spread['min']:{fmt}} to {spread['max']:{fmt}})"
-
-
-def _markdown(
-    summary: dict[str, object],
-    scored: dict[str, list[dict[str, object]]],
-    trials: int,
-    ablation_settings: dict[str, dict[str, object]],
-) -> str:
-    fixed, varying = summary["fixed"], summary["varying"]
-
-    def both(key: str, fmt: str = ".1f") -> str:
-        return f"{_range(fixed[key], fmt)} | {_range(varying[key], fmt)}"
-
-    def count(key: str) -> str:
-        return " | ".join(f"{s[key]} of {s['populations']}" for s in (fixed, varying))
-
-    oracle, threshold = summary["oracle_median"], summary["near_optimal_threshold"]
-    lines = [
-        "# The paper's results, reproduced",
-        "",
-        f"Near-optimal: a best controller whose mean E over {trials} fresh trials at height "
-        f"15 is at least {NEAR_OPTIMAL:.0%} of the pose oracle's median ({oracle:.1f}): "
-        f"{threshold:.1f}. Holds up below 15: a mean E of at least {HOLDS_UP * threshold:.1f} at "
-        f"15, and at every height from 5 to 15 at least {HOLDS_UP:.0%} of its mean at 15. "
-        "Spreads: median (min to max) over the populations.",
-        "",
-        "| claim | the paper | fixed height 15 | heights from [5, 40] |",
-        "| --- | --- | --- | --- |",
-        *(
-            f"| {claim} | {paper} | {ours} |"
-            for claim, paper, ours in (
-                ("populations near-optimal", "roughly half", count("near_optimal")),
-                ("best single-trial E", "75-85", both("best_trial")),
-                ("tactile lesion: change of mean E", "none", both("tactile_change", "+.2f")),
-                ("hold up below height 15", PAPER_HOLDS_UP, count("holds_up_below_15")),
-                ("mean E at height 15", "not given", both("mean")),
-                ("worst trial at height 15", "not given", both("worst")),
-            )
-        ),
-    ]
-    if summary["ablations"]:
-        lines += [
-            "",
-            "Ablations: the fixed-height experiment, the same seeds, one open choice undone.",
-            "",
-            "| ablation | settings | near-optimal | mean E at 15 | best trial |",
-            "| --- | --- | --- | --- | --- |",
-            f"| none (ours) | defaults | {fixed['near_optimal']} of {fixed['populations']} | "
-            f"{_range(fixed['mean'])} | {_range(fixed['best_trial'])} |",
-        ]
-        for name, s in summary["ablations"].items():
-            settings = ", ".join(f"{k} = {v}" for k, v in ablation_settings[name].items())
-            lines.append(
-                f"| {name} | {settings} | {s['near_optimal']} of {s['populations']} | "
-                f"{_range(s['mean'])} | {_range(s['best_trial'])} |"
-            )
-    lines += [
-        "",
-        "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | holds up |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for name, runs in scored.items():
-        for r in runs:
-            holds = "yes" if _holds_up(r["generalisation"], threshold) else "no"
-            cells = [
-                f"{name}/{Path(r['run']).name}",
-                f"{r['evolved_fitness']:.1f}",
-                f"{r['mean']:.1f}",
-                f"{r['worst']:.1f}",
-                f"{r['best_trial']:.1f}",
-                f"{r['tactile_change']:+.2f}",
-                holds,
-            ]
-            lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
 
 
 def reproduce(
@@ -348,6 +216,6 @@ def reproduce(
     results = {"summary": summary, "runs": scored, "trials": trials, "ablations": ablations or {}}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     settings = ablations or {}
-    write_text(out / "results.md", _markdown(summary, scored, trials, settings))
+    write_text(out / "results.md", markdown(summary, scored, trials, settings))
     write_report(out)
     return results

@@ -144,10 +144,16 @@ def build_mjcf(config: WorldParams | None = None) -> str:
         root,
         "option",
         timestep=f"{c.physics_dt:.9g}",
-        integrator="Euler",
-        cone="pyramidal",
+        integrator=c.integrator,
+        solver=c.solver,
+        iterations=str(c.solver_iterations),
+        tolerance=f"{c.solver_tolerance:.9g}",
+        cone=c.cone,
         gravity=f"0 0 -{_similar(GRAVITY, c, 1)}",
     )
+    if c.disabled:
+        option = root.find("option")
+        ET.SubElement(option, "flag", **dict.fromkeys(c.disabled, "disable"))
     default = ET.SubElement(root, "default")
     ET.SubElement(default, "geom", solimp=f"0.9 0.95 {_similar(CONTACT_WIDTH, c, 1)} 0.5 2")
     visual = ET.SubElement(root, "visual")
@@ -313,6 +319,9 @@ def build_mjcf(config: WorldParams | None = None) -> str:
         ET.SubElement(robot, "camera", name=name, pos=_fmt(ROBOT_RADIUS * s, 0, EYE_HEIGHT * s))
 
     spin = " ".join(_similar(f, c, 1) for f in WHEEL_SPIN_FRICTION)
+    # A sphere wheel's one contact resists turning on the spot as the cylinder's two contacts,
+    # half a width either side of the tread's centre, do: with torsional friction mu * w.
+    scrub = f"{c.wheel_friction * _WHEEL_HALF_WIDTH * s:.9g}"
     for side, y in (("left", c.wheel_base / 2), ("right", -c.wheel_base / 2)):
         wheel = ET.SubElement(
             robot, "body", name=f"wheel_{side}", pos=_fmt(0, y * s, c.wheel_radius * s)
@@ -330,15 +339,19 @@ def build_mjcf(config: WorldParams | None = None) -> str:
             wheel,
             "geom",
             name=f"wheel_{side}",
-            type="cylinder",
-            size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s),
+            type=c.wheel_shape,
+            size=_fmt(c.wheel_radius * s, _WHEEL_HALF_WIDTH * s)
+            if c.wheel_shape == "cylinder"
+            else _fmt(c.wheel_radius * s),
             zaxis="0 1 0",
             material="part",
             group=str(GROUP_PARTS),
             contype=str(_FLOOR_BIT),
             conaffinity="0",
-            condim="3",
-            friction=f"{c.wheel_friction:.9g} {spin}",
+            condim="3" if c.wheel_shape == "cylinder" else "4",
+            friction=f"{c.wheel_friction:.9g} {spin}"
+            if c.wheel_shape == "cylinder"
+            else f"{c.wheel_friction:.9g} {scrub} {spin.split()[1]}",
             mass=f"{_WHEEL_MASS}",
         )
 

@@ -32,6 +32,26 @@ MOUNT_RANGE = (0.0, math.pi)
 ACCEPT_RANGE = (math.pi / 36.0, math.pi / 2.0)
 
 
+#: MuJoCo's integrators, solvers and the features this model can do without, by MJCF name.
+INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+SOLVERS = ("Newton", "CG", "PGS")
+CONES = ("pyramidal", "elliptic")
+WHEEL_SHAPES = ("cylinder", "sphere")
+#: Turning these off changes nothing this model relies on: it has no equality constraints, no
+#: joint friction loss and no parent-child contacts (its contact bits exclude them), its
+#: commands are clipped to the control range before they are set, and ``eulerdamp`` only
+#: matters to the Euler integrator's damping of the whiskers.
+DISABLE_FLAGS = (
+    "equality",
+    "frictionloss",
+    "filterparent",
+    "clampctrl",
+    "eulerdamp",
+    "warmstart",
+    "refsafe",
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class WorldParams:
     """The physical world's parameters. Arena units, radians, seconds."""
@@ -70,6 +90,23 @@ class WorldParams:
     circle of radius 20, so the corners stand 20 / cos(pi / 36) = 20.08 from the centre. Ray
     casting costs grow with the number of geoms: 36 panels keep sensing within 25% of physics."""
     wall_height_max: float = WALL_HEIGHT_RANGE[1]
+    # Open: how the physics is integrated (``sagabot bench fidelity`` holds each choice to a fine
+    # reference).
+    integrator: str = "Euler"
+    """MuJoCo's integrator: one of INTEGRATORS."""
+    solver: str = "Newton"
+    """MuJoCo's constraint solver: one of SOLVERS."""
+    cone: str = "pyramidal"
+    """MuJoCo's friction cone: one of CONES."""
+    solver_iterations: int = 100
+    """The solver's most iterations per substep (MuJoCo's default)."""
+    solver_tolerance: float = 1e-8
+    """The solver's early-termination tolerance (MuJoCo's default)."""
+    wheel_shape: str = "cylinder"
+    """The drive wheels' collision geometry: a cylinder (two floor contacts each) or a sphere of
+    the wheel's radius (one contact each); one of WHEEL_SHAPES."""
+    disabled: tuple[str, ...] = ()
+    """MuJoCo features turned off (``<flag NAME="disable"/>``), each one of DISABLE_FLAGS."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -103,6 +140,33 @@ class WorldParams:
             raise ValueError(
                 f"WorldParams.wall_height_max must be >= {WALL_HEIGHT_RANGE[0]:g}, "
                 f"got {self.wall_height_max!r}"
+            )
+        for name, allowed in (
+            ("integrator", INTEGRATORS),
+            ("solver", SOLVERS),
+            ("cone", CONES),
+            ("wheel_shape", WHEEL_SHAPES),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"WorldParams.{name} must be one of {', '.join(allowed)}, "
+                    f"got {getattr(self, name)!r}"
+                )
+        if not (is_int(self.solver_iterations) and self.solver_iterations >= 1):
+            raise ValueError(
+                "WorldParams.solver_iterations must be an integer >= 1, "
+                f"got {self.solver_iterations!r}"
+            )
+        if not (is_number(self.solver_tolerance) and self.solver_tolerance >= 0):
+            raise ValueError(
+                f"WorldParams.solver_tolerance must be a number >= 0, got {self.solver_tolerance!r}"
+            )
+        if not isinstance(self.disabled, tuple) or any(
+            flag not in DISABLE_FLAGS for flag in self.disabled
+        ):
+            raise ValueError(
+                f"WorldParams.disabled must be a tuple of {', '.join(DISABLE_FLAGS)}, "
+                f"got {self.disabled!r}"
             )
         if self.wheel_base >= 2 * ROBOT_RADIUS:
             raise ValueError(

@@ -294,6 +294,27 @@ def _bench_evaluation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_fidelity(args: argparse.Namespace) -> int:
+    import json
+
+    from sagabot.evolution.fidelity import REFERENCE, bench_fidelity, format_table
+    from sagabot.files.atomic import write_text
+
+    options = _given(args, "starts", "rounds")
+    if args.evolved is not None:
+        options["evolved_path"] = args.evolved
+    settings = ", ".join(f"{k} = {v}" for k, v in REFERENCE.items())
+    print(f"physics settings against a fine reference ({settings}); 3 controllers")
+    reference, results = bench_fidelity(**options, report=_progress)
+    for line in format_table(reference, results):
+        print(line)
+    if args.out:
+        data = {"reference": {**reference, "settings": REFERENCE}}
+        data["settings"] = [r.to_dict() for r in results]
+        print(f"results:    {write_text(args.out, json.dumps(data, indent=1) + chr(10))}")
+    return 0
+
+
 def _start_pose(text: str | None, seed: int) -> object:
     import numpy as np
 
@@ -681,6 +702,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation = which.add_parser("evaluation", help="a generation's evaluation against physics")
     evaluation.add_argument("--rounds", type=_positive_int, help="timed rounds (default 5)")
     evaluation.set_defaults(run=_bench_evaluation)
+    fidelity = which.add_parser("fidelity", help="physics settings against a fine reference")
+    fidelity.add_argument("--starts", type=_positive_int, help="trials a controller (default 64)")
+    fidelity.add_argument("--rounds", type=_positive_int, help="timed rounds (default 5)")
+    fidelity.add_argument("--evolved", help="the evolved controller (default examples/evolved)")
+    fidelity.add_argument("--out", help="also write the results as JSON here")
+    fidelity.set_defaults(run=_bench_fidelity)
     eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
     eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
     eyes.add_argument("--seed", type=_non_negative, help="default 1993")

@@ -88,3 +88,19 @@ def test_a_reproduction_report_has_its_table(browser, tmp_path):
 def test_a_directory_with_nothing_to_report_is_refused(tmp_path):
     with pytest.raises(ValueError, match="holds no run, analysis or reproduction"):
         write_report(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "problem"),
+    [
+        ("analysis.json", "{not json", "Expecting property name"),
+        ("analysis.json", '{"trials": 8}', "missing key 'original'"),
+        ("results.json", '{"runs": {}}', "missing key 'summary'"),
+    ],
+)
+def test_a_malformed_file_is_named_not_a_traceback(tmp_path, name, text, problem):
+    (tmp_path / name).write_text(text)
+    with pytest.raises(ValueError, match=f"{name}: not as sagabot writes it") as error:
+        write_report(tmp_path)
+    assert problem in str(error.value)
+    assert not (tmp_path / "report.html").exists()

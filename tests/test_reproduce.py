@@ -71,8 +71,9 @@ def test_a_reproduction_refuses_runs_of_another_configuration(tmp_path):
 def test_an_ablation_is_the_fixed_experiment_with_one_choice_undone(tmp_path):
     config = load_config(None, TINY)
     ablations = {"gain-1": {"network.excitatory_weight": 1.0}}
-    options = {"populations": 1, "generations": 2, "trials": 2, "oracle_trials": 8}
-    options |= {"ablations": ablations, "ablation_generations": 1, "report": lambda _line: None}
+    options = {"populations": 2, "generations": 2, "trials": 2, "oracle_trials": 8}
+    options |= {"ablations": ablations, "ablation_generations": 1, "ablation_populations": 1}
+    options["report"] = lambda _line: None
     results = reproduce(tmp_path, config=config, **options)
     ablated = load_config(tmp_path / "ablations" / "gain-1" / "p0" / "config.toml")
     fixed = load_config(tmp_path / "fixed" / "p0" / "config.toml")
@@ -80,4 +81,8 @@ def test_an_ablation_is_the_fixed_experiment_with_one_choice_undone(tmp_path):
     assert ablated.run.seed == fixed.run.seed and ablated.trials.wall_height == 15.0
     assert ablated.run.generations == 1
     assert results["summary"]["ablations"]["gain-1"]["populations"] == 1
-    assert "| gain-1 | network.excitatory_weight = 1.0 |" in (tmp_path / "results.md").read_text()
+    assert results["summary"]["fixed"]["populations"] == 2
+    assert not (tmp_path / "ablations" / "gain-1" / "p1").exists()
+    table = (tmp_path / "results.md").read_text()
+    assert "| gain-1 | network.excitatory_weight = 1.0 | 1 |" in table
+    assert "- undoing our choice (gain-1): " in table

@@ -1,0 +1,68 @@
+"""The reproduction's counting: intervals of shares, the first generation to reach a fitness,
+and results.md saying where ours differs from the paper."""
+
+import pytest
+
+from sagabot.evolution.results import (
+    FITNESS_LEVEL,
+    first_reaching,
+    markdown,
+    share_interval,
+    summarise,
+)
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "low", "high"),
+    # Wilson's interval, from its closed form worked by hand: 8 of 8, 4 of 8, 0 of 8, 1 of 4.
+    [(8, 8, 0.6756, 1.0), (4, 8, 0.2152, 0.7848), (0, 8, 0.0, 0.3244), (1, 4, 0.0456, 0.6994)],
+)
+def test_share_interval_is_wilsons(k, n, low, high):
+    assert share_interval(k, n) == pytest.approx((low, high), abs=1e-4)
+
+
+def test_first_reaching_reads_the_run_s_generations(tmp_path):
+    rows = ["population,generation,best,mean", "0,0,1.5,0.1", "0,1,49.9,3", "0,2,50,4", "0,3,70,5"]
+    (tmp_path / "generations.csv").write_text("\n".join(rows) + "\n")
+    assert first_reaching(tmp_path) == 2
+    assert first_reaching(tmp_path, 80.0) is None
+
+
+def scored_run(name, mean, reached, generations=100):
+    heights = [{"wall_height": h, "worst": mean, "mean": mean} for h in (5.0, 10.0, 15.0, 20.0)]
+    return {
+        "run": f"out/{name}",
+        "evolved_fitness": 60.0,
+        "generation": generations - 1,
+        "generations": generations,
+        "reached_level_at": reached,
+        "worst": mean - 10,
+        "mean": mean,
+        "best_trial": mean + 5,
+        "tactile_change": 0.0,
+        "tactile_change_ci95": [-0.1, 0.1],
+        "generalisation": heights,
+    }
+
+
+def test_results_say_where_ours_differs_and_what_an_ablation_changed():
+    scored = {
+        "fixed": [scored_run(f"p{k}", 70.0, 30 + k) for k in range(8)],
+        "varying": [scored_run(f"p{k}", 70.0 if k < 4 else 10.0, None) for k in range(8)],
+        "ablations/gain-1": [scored_run("p0", 10.0, None, 60), scored_run("p1", 70.0, 55, 60)],
+    }
+    summary = summarise(scored, oracle=80.0)
+    fixed, varying = summary["fixed"], summary["varying"]
+    assert (fixed["near_optimal"], varying["near_optimal"]) == (8, 4)
+    assert fixed["reached_level_by"] == 8 and varying["reached_level_by"] == 0
+    assert fixed["reached_level_at"]["median"] == 33.5
+    assert summary["ablations"]["gain-1"]["reached_level_by"] == 1
+    text = markdown(summary, scored, 32, {"gain-1": {"network.excitatory_weight": 1.0}})
+    # All 8 of 8 excludes the paper's half; 4 of 8 does not.
+    assert "- fixed height: 8 of 8 populations near-optimal, more than" in text
+    assert "- varying heights:" not in text
+    assert (
+        f"- undoing our choice (gain-1): 1 of 2 (9% to 91%) populations reached fitness "
+        f"{FITNESS_LEVEL:g} by generation 60, against 8 of 8 (68% to 100%)"
+    ) in text
+    assert "| none (ours) | defaults | 100 | 8 of 8 (68% to 100%) | 34 (30 to 37) |" in text
