@@ -138,8 +138,6 @@ def run_setting(
     """Each controller's trials under ``world`` (HalFault where its physics became unstable)."""
     traces = {}
     for name, controller in controllers.items():
-        if controller.networks is not None:
-            controller.networks.reset()
         with SimBackend(draws.seeds.size, config=world) as robots:
             traces[name] = run_trial(robots, controller, task, draws, activity=False)
     return traces
@@ -187,8 +185,10 @@ def physics_cost(
     """Median microseconds of physics per robot control timestep of each world, driving the
     same (T, N, 2) commands open loop from the draws' starts; rounds interleaved."""
     steps, n = motors.shape[:2]
-    poses = np.repeat(draws.poses.reshape(-1, 3), n // draws.seeds.size, axis=0)
-    seeds = np.repeat(draws.seeds.reshape(-1), n // draws.seeds.size)
+    # The commands are controller after controller, each over every start.
+    copies = n // draws.seeds.size
+    poses = np.tile(draws.poses.reshape(-1, 3), (copies, 1))
+    seeds = np.tile(draws.seeds.reshape(-1), copies)
     times: dict[str, list[float]] = {name: [] for name in worlds}
     backends = {name: SimBackend(n, config=world) for name, world in worlds.items()}
     try:
