@@ -291,7 +291,8 @@ class TrialRecorder:
 class TrialRenderer:
     """Renders the frames of a recorded trial; a context manager that owns an OpenGL renderer.
 
-    It renders the records the recorder holds when it is made (later records are not seen).
+    It renders the records the recorder holds when it is made, and those made later once
+    :meth:`refresh` is called (to show a trial as it runs).
 
     Args:
       recorder: the recorded trial.
@@ -319,9 +320,7 @@ class TrialRenderer:
         self._option = mujoco.MjvOption()
         # The ceiling covers the whole arena from above.
         self._option.geomgroup[GROUP_CEILING] = 0
-        self._poses = recorder.poses
-        self._photo = recorder.photo
-        self._times = recorder.times
+        self.refresh()
         try:
             self._renderer = mujoco.Renderer(model, self.size, self.size)
         except Exception as exc:
@@ -333,6 +332,13 @@ class TrialRenderer:
             )
             raise RuntimeError(f"cannot create a MuJoCo renderer ({backend}): {exc}") from exc
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+
+    def refresh(self) -> None:
+        """Take in the records the recorder has made since this renderer was made or last
+        refreshed (and forget those it has cleared)."""
+        self._poses = self.recorder.poses
+        self._photo = self.recorder.photo
+        self._times = self.recorder.times
 
     def __enter__(self) -> TrialRenderer:
         return self
