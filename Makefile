@@ -1,12 +1,13 @@
 # The two commands of the README: `make demo` runs the main job, `make test` the tests.
 # Each creates .venv when missing, installs the project into it, and makes sure the Debian
 # packages it needs are there: the GL libraries for headless rendering, Graphviz for network
-# diagrams, Chromium and its driver for the report test, and python3-venv where Python has no
-# ensurepip (installing them when run as root, naming them otherwise).
+# diagrams, Chromium and its driver for the report test, Xvfb and Tk for the test of the Gymnasium
+# environment's window, and python3-venv where Python has no ensurepip (installing them when run
+# as root, naming them otherwise).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz chromium chromium-driver
+SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz chromium chromium-driver xvfb python3-tk
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test test-busy bench setup system
@@ -36,7 +37,7 @@ setup: system $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q -e '.[test,ray]'
+	$(BIN)/python -m pip install -q -e '.[test,ray,gym]'
 	touch $@
 
 system:

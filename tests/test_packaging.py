@@ -1,5 +1,6 @@
 """The installed distribution: one top-level name, ``sagabot``, that works outside the checkout;
-and the layers (cli -> evolution -> hal -> model -> files) import nothing above their own."""
+and the layers (cli -> gym -> evolution -> hal -> model -> files) import nothing above their
+own."""
 
 import ast
 import os
@@ -19,6 +20,7 @@ PACKAGE_DIRS = {
     "model": "sagabot.model",
     "hal": "sagabot.hal",
     "evolution": "sagabot.evolution",
+    "gym": "sagabot.gym",
 }
 #: What each layer may import of sagabot (besides its own modules and the package root).
 ALLOWED = {
@@ -26,6 +28,7 @@ ALLOWED = {
     "sagabot.model": ("sagabot.files",),
     "sagabot.hal": ("sagabot.files", "sagabot.model"),
     "sagabot.evolution": ("sagabot.files", "sagabot.model", "sagabot.hal"),
+    "sagabot.gym": ("sagabot.files", "sagabot.model", "sagabot.hal", "sagabot.evolution"),
 }
 
 
@@ -59,7 +62,7 @@ def test_the_wheel_holds_sagabot_and_nothing_else_at_the_top_level(installed):
     assert {t for t in top if not t.endswith(".dist-info")} == {"sagabot"}
     packages = {p.name for p in site.iterdir() if p.is_dir() and not p.name.endswith("-info")}
     assert packages - {"bin"} == {"sagabot"}
-    for sub in ("files", "model", "hal", "hal/gantry", "hal/emulator", "evolution/saga"):
+    for sub in ("files", "model", "hal", "hal/gantry", "hal/emulator", "evolution/saga", "gym"):
         assert (site / "sagabot" / sub / "__init__.py").is_file(), sub
 
 
