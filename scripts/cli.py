@@ -294,6 +294,33 @@ def _bench_evaluation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_gym(args: argparse.Namespace) -> int:
+    try:
+        from sagabot.gym.bench import bench_vector_env
+    except ModuleNotFoundError as error:
+        raise RuntimeError(
+            f"{error}: the Gymnasium environments need the gym extra (pip install 'sagabot[gym]')"
+        ) from error
+
+    result = bench_vector_env(**_given(args, "n", "rounds", "sync"))
+    print(
+        f"{result.n} robots, episodes of {result.steps} steps (reset included), medians of rounds "
+        "taking turns; ratios to the bare SimBackend by wall-clock and by CPU time:"
+    )
+    what = {
+        "bare": ("bare SimBackend", "read, drive, step, pose, score"),
+        "vector": ("vector environment", "one batch"),
+        "sync": ("SyncVectorEnv", f"{result.n} single environments"),
+    }
+    for key, rate in result.rates.items():
+        name, how = what[key]
+        print(
+            f"  {name:<18s} {rate:6.0f} steps/s   ratio {result.ratio(key):.2f}   "
+            f"CPU {result.ratio(key, cpu=True):.2f}   ({how})"
+        )
+    return 0
+
+
 def _start_pose(text: str | None, seed: int) -> object:
     import numpy as np
 
@@ -685,6 +712,18 @@ def build_parser() -> argparse.ArgumentParser:
     eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
     eyes.add_argument("--seed", type=_non_negative, help="default 1993")
     eyes.set_defaults(run=_bench_eyes)
+    gym = which.add_parser(
+        "gym", help="the Gymnasium vector environment against the bare SimBackend (gym extra)"
+    )
+    gym.add_argument("--n", type=_positive_int, help="robots (default 480)")
+    gym.add_argument("--rounds", type=_positive_int, help="timed episodes each (default 5)")
+    gym.add_argument(
+        "--sync",
+        action="store_true",
+        default=None,
+        help="also Gymnasium's SyncVectorEnv of single environments (slow)",
+    )
+    gym.set_defaults(run=_bench_gym)
     return parser
 
 

@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 import sagabot.gym
+from sagabot.cli import main
 from sagabot.evolution.controller.batch import evolved
 from sagabot.evolution.controller.genotype import decode
 from sagabot.evolution.evaluate import evaluate
@@ -172,3 +173,11 @@ def test_bad_actions_and_seeds_are_refused():
     envs.reset(seed=[1, None, 3])
     with pytest.raises(ValueError, match=r"actions must have shape \(3, 2\)"):
         envs.step(np.zeros(2))
+
+
+def test_sagabot_bench_gym_prints_each_contender_and_its_ratio_to_the_bare_backend(capsys):
+    assert main(["bench", "gym", "--n", "3", "--rounds", "1", "--sync"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("3 robots, episodes of 100 steps")
+    assert [line.split()[0] for line in lines[1:]] == ["bare", "vector", "SyncVectorEnv"]
+    assert all(float(line.split("ratio")[1].split()[0]) > 0 for line in lines[1:])
