@@ -1,8 +1,8 @@
 """CMA-ES tunes the weights of a small fixed-topology recurrent network on the vector environment,
 at SAGA's evaluation budget: 60 candidates a generation, each scored as SAGA scores an
 individual, the worst E of 8 trials from fresh starts near the wall, so that a generation is one
-episode of 480 robots stepped as one batch; at the end, the distribution's mean on 480 fresh
-trials.
+episode of 480 robots stepped as one batch; at the end, the best network and CMA-ES's final mean
+on 480 fresh trials each.
 
     python examples/cma_network.py [--generations 20] [--seed 1]
 
@@ -89,26 +89,28 @@ def main() -> None:
         np.zeros(WEIGHTS), SIGMA, {"popsize": POPULATION, "seed": args.seed, "verbose": -9}
     )
     print(f"CMA-ES over {WEIGHTS} weights, {POPULATION} networks x {TRIALS} trials a generation")
-    best = (-np.inf, 0)
+    best = (-np.inf, 0, np.zeros(WEIGHTS))
     for generation in range(args.generations):
         start = time.perf_counter()
         candidates = np.array(es.ask())
         scores = returns(envs, candidates, int(rng.integers(2**31))).min(axis=1)  # SAGA's
         es.tell(list(candidates), list(-scores))  # cma minimises
-        best = max(best, (float(scores.max()), generation))
+        if scores.max() > best[0]:
+            best = (float(scores.max()), generation, candidates[scores.argmax()])
         print(
             f"generation {generation + 1:3d}/{args.generations}  best {scores.max():6.2f}  "
             f"mean {scores.mean():6.2f}  ({time.perf_counter() - start:.1f} s)"
         )
     print(f"best fitness {best[0]:.2f} (generation {best[1]}, counting from 0)")
-    # The best of a generation is the luckiest of 60 noisy scores: the distribution's mean,
-    # scored afresh, says what was learnt.
-    fresh = returns(envs, np.array([es.result.xfavorite]), int(rng.integers(2**31)))[0]
-    low, median = np.percentile(fresh, [5, 50])
-    print(
-        f"the final mean network on {fresh.size} fresh trials: median E {median:.1f}, "
-        f"5th percentile {low:.1f}, worst {fresh.min():.1f}"
-    )
+    # A generation's best is the luckiest of 60 noisy scores: fresh trials say what was learnt,
+    # of the best network (as `sagabot replay` scores SAGA's best) and of CMA-ES's final mean.
+    for name, weights in (("best network", best[2]), ("final mean network", es.result.xfavorite)):
+        fresh = returns(envs, np.array([weights]), int(rng.integers(2**31)))[0]
+        low, median = np.percentile(fresh, [5, 50])
+        print(
+            f"the {name} on {fresh.size} fresh trials: median E {median:.1f}, "
+            f"5th percentile {low:.1f}, worst {fresh.min():.1f}"
+        )
     envs.close()
 
 
