@@ -9,7 +9,7 @@ timesteps (``steps``), then truncated; nothing terminates it.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -49,7 +49,8 @@ class ArenaCentreEnv(gymnasium.Env[np.ndarray, np.ndarray]):
       render_size: the frames' side, pixels.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": FPS}
+    # What gymnasium.make reads before it makes one; each instance has its own (see __init__).
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": FPS}  # noqa: RUF012
 
     def __init__(
         self,

@@ -138,8 +138,8 @@ class ArenaCentreVectorEnv(VectorEnv):
                 f"robot: all episodes end together, so they start together; got {mask!r:.80}"
             )
         seeds = self._seeds(seed)
-        if isinstance(seed, int):
-            super().reset(seed=seed)
+        if seed is not None and not isinstance(seed, Sequence):
+            super().reset(seed=int(seed))
         for i, robot_seed in enumerate(seeds):
             if robot_seed is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(robot_seed)
@@ -195,8 +195,10 @@ class ArenaCentreVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             return [None] * n
-        if isinstance(seed, int) and not isinstance(seed, bool):
-            return [seed + i for i in range(n)]
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(n)]
+        if not isinstance(seed, Sequence):
+            raise ValueError(f"seed must be None, an int or {n} seeds, got {seed!r}")
         seeds = list(seed)
         if len(seeds) != n:
             raise ValueError(f"seed must be None, an int or {n} seeds, got {len(seeds)} seeds")

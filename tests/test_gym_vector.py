@@ -170,6 +170,9 @@ def test_bad_actions_and_seeds_are_refused():
     envs = ours(3, steps=STEPS)
     with pytest.raises(ValueError, match="3 seeds"):
         envs.reset(seed=[1, 2])
+    with pytest.raises(ValueError, match="3 seeds"):
+        envs.reset(seed=np.arange(3))
+    assert data_equivalence(envs.reset(seed=np.int64(4)), envs.reset(seed=4), exact=True)
     envs.reset(seed=[1, None, 3])
     with pytest.raises(ValueError, match=r"actions must have shape \(3, 2\)"):
         envs.step(np.zeros(2))
