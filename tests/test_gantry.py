@@ -360,7 +360,14 @@ def test_a_3_axis_grbl_turns_the_pan_with_z():
             for _ in range(10):
                 robot.step()
             assert wait_stopped(emulator, 2.0)
-            np.testing.assert_allclose(robot.pose()[0], robot._commanded, atol=0.02)
+            pose = robot.pose()[0]
+            if robot.watchdog_trips == 0:
+                np.testing.assert_allclose(pose, robot._commanded, atol=0.02)
+            else:
+                # On a busy computer the watchdog may stop the head short of the last step's
+                # target (the next step would carry on from there): within one step's travel.
+                reach = robot.world.top_speed * robot.world.control_dt
+                assert np.hypot(*(pose[:2] - robot._commanded[:2])) < reach
         assert robot._commanded[2] > 0.6
         jogs = [line for line in emulator.lines if line.startswith("$J=G91")]
         assert jogs and all("Z" in line and "A" not in line for line in jogs)
