@@ -2,9 +2,11 @@
 
 This is the fast path under the HAL: methods take and give (N, ...) arrays in arena units and
 radians and check nothing (the HAL checks). A control timestep is ``config.substeps`` physics
-substeps run by one ``Batch.step`` call on the batch's C thread pool; the photoreceptors are one
-``Batch.ray`` call for all N x 32 rays. Results are bit-identical for any thread count, and robot
-k of a batch behaves exactly as the same robot (same pose, wall height, eyes and noise key) alone.
+substeps run by one ``Batch.step`` call on the batch's C thread pool; the photoreceptors read
+what ``Batch.ray`` gives for all N x 32 sample rays, decided from the arena's geometry
+(``sagabot.model.sight``) and cast only where that is too close to call. Results are
+bit-identical for any thread count, and robot k of a batch behaves exactly as the same robot
+(same pose, wall height, eyes and noise key) alone.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from mujoco.batch import Batch
 from sagabot.model import eyes, noise
 from sagabot.model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_mjcf
 from sagabot.model.params import WALL_HEIGHT, WorldParams
+from sagabot.model.sight import Sight
 
 _NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
 # MuJoCo resets a simulation whose state turns non-finite and only counts a warning: a robot
@@ -51,15 +54,17 @@ def quat_to_yaw(quat: np.ndarray) -> np.ndarray:
 
 def quat_to_mat(quat: np.ndarray) -> np.ndarray:
     """(N, 3, 3) rotation matrices of (N, 4) unit quaternions (w, x, y, z)."""
+    return np.stack([np.stack(row, -1) for row in _rotation(quat)], -2)
+
+
+def _rotation(quat: np.ndarray) -> list[list[np.ndarray]]:
+    """The rotation matrices of (N, 4) unit quaternions as rows of (N,) entries."""
     w, x, y, z = (quat[..., i] for i in range(4))
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
 
 
 class World:
@@ -108,6 +113,13 @@ class World:
         self._white = np.append(rgba[:, :3].mean(axis=1) > 0.5, False)  # index -1: a miss
         self._geomgroup = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
         self._geomgroup[list(EYE_GROUPS)] = 1
+        #: What the eyes see, decided from the arena's geometry where that is certain.
+        self.sight = Sight(
+            m, self._walls, self._ceiling, m.geom("floor").id, self._geomgroup, self._white[:-1]
+        )
+        self.sight.set_heights(
+            self._geom_pos[:, self._walls, 2], self._geom_pos[:, self._ceiling, 2]
+        )
         self._initial_qpos = m.qpos0.copy()
         c = self.config
         mass = float(m.body_subtreemass[self._robot])
@@ -144,6 +156,9 @@ class World:
         self._geom_pos[:, self._ceiling, 2] = ceiling_z
         shift = wall_z - self._compiled_wall_z
         self._bvh[:, self._arena_bvh, 2] = self.model.bvh_aabb[self._arena_bvh, 2] + shift[:, None]
+        self.sight.set_heights(
+            self._geom_pos[:, self._walls, 2], self._geom_pos[:, self._ceiling, 2]
+        )
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
         self.steps = 0
         self.batch.forward()
@@ -155,6 +170,11 @@ class World:
         origins, directions = eyes.eye_rays_body(self.mount, self.accept)
         self._eye_origins = origins * self.config.scale
         self._eye_dirs = directions.reshape(self.n, 2 * eyes.SAMPLES, 3)
+        # The same, one contiguous (N, 2[, 16]) array per axis, for the sight's fast path.
+        self._eye_origin_axes = tuple(
+            np.ascontiguousarray(self._eye_origins[..., i]) for i in range(3)
+        )
+        self._eye_dir_axes = tuple(np.ascontiguousarray(directions[..., i]) for i in range(3))
 
     def step(self, motors: np.ndarray) -> None:
         """Advance one control timestep with (N, 2) wheel commands in [-1, 1] (left, right)."""
@@ -186,24 +206,53 @@ class World:
         """(N, 6) uint8: 1 where a touch sensor feels contact (FB, BB, FRW, BRW, BLW, FLW)."""
         return (self._sensordata[:, self._tactile_adr] > 0).astype(np.uint8)
 
-    def eye_rays(self) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame sample rays, metres: origins (N, 2, 3) and directions (N, 2, 16, 3)."""
+    def eye_rays(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame sample rays, metres: origins (R, 2, 3) and directions (R, 2, 16, 3) of
+        the robots ``rows`` (default: all N), each robot's exactly as in the whole batch."""
         q = self._qpos[:, self._root_q : self._root_q + 7]
+        eye_origins, eye_dirs = self._eye_origins, self._eye_dirs
+        if rows is not None:
+            q, eye_origins, eye_dirs = q[rows], eye_origins[rows], eye_dirs[rows]
         rot_t = quat_to_mat(q[:, 3:7]).transpose(0, 2, 1)
-        origins = self._eye_origins @ rot_t + q[:, None, :3]
-        directions = (self._eye_dirs @ rot_t).reshape(self.n, 2, eyes.SAMPLES, 3)
+        origins = eye_origins @ rot_t + q[:, None, :3]
+        directions = (eye_dirs @ rot_t).reshape(len(q), 2, eyes.SAMPLES, 3)
         return origins, directions
 
     def photo(self) -> np.ndarray:
-        """(N, 2) left and right photoreceptor values, each one of the 17 levels k/16."""
-        origins, directions = self.eye_rays()
-        n = self.n
-        pnt = np.repeat(origins, eyes.SAMPLES, axis=1)
-        _, geomid = self.batch.ray(
-            pnt, directions.reshape(n, 2 * eyes.SAMPLES, 3), geomgroup=self._geomgroup
+        """(N, 2) left and right photoreceptor values, each one of the 17 levels k/16.
+
+        Exactly what ``Batch.ray`` gives for the eye rays (``eye_rays``): the arena's geometry
+        decides every sample it can (``sagabot.model.sight``), and the rays of the robots with
+        a sample too close to call are cast."""
+        q = self._qpos[:, self._root_q : self._root_q + 7]
+        rot = _rotation(q[:, 3:7])
+        eo, ed = self._eye_origin_axes, self._eye_dir_axes
+        origins = tuple(
+            r[0][:, None] * eo[0] + r[1][:, None] * eo[1] + r[2][:, None] * eo[2] + q[:, i, None]
+            for i, r in enumerate(rot)
         )
-        white = self._white[geomid].reshape(n, 2, eyes.SAMPLES)
+        directions = tuple(
+            r[0][:, None, None] * ed[0] + r[1][:, None, None] * ed[1] + r[2][:, None, None] * ed[2]
+            for r in rot
+        )
+        white, unsure = self.sight.see(origins, directions)
+        if unsure.any():
+            rows = np.flatnonzero(unsure)
+            white[rows] = self.cast_sight(rows)
         return white.sum(axis=-1) / eyes.SAMPLES
+
+    def cast_sight(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """(R, 2, 16) whether each sample of the robots ``rows`` (default: all) sees white, by
+        casting its ray (``Batch.ray``): the reference that ``photo`` reproduces."""
+        origins, directions = self.eye_rays(rows)
+        n = len(origins)
+        _, geomid = self.batch.ray(
+            np.repeat(origins, eyes.SAMPLES, axis=1),
+            directions.reshape(n, 2 * eyes.SAMPLES, 3),
+            geomgroup=self._geomgroup,
+            ids=rows,
+        )
+        return self._white[geomid].reshape(n, 2, eyes.SAMPLES)
 
 
 __all__ = ["World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]

@@ -122,3 +122,108 @@ def test_left_eye_sees_the_wall_on_the_robots_left():
     assert left < right
     mirrored = read_photo((0.0, -15.0, 0.0), math.pi / 3, math.pi / 2.5, 15.0)
     assert mirrored.tolist() == [right, left]
+
+
+def test_photo_is_exactly_what_casting_every_ray_gives():
+    """The arena's geometry decides almost every sample; where it does, it decides as mj_ray
+    does, and the rest are cast: the readings are MuJoCo's, bit for bit."""
+    rng = np.random.default_rng(5)
+    n = 240
+    with SimBackend(n) as robots:
+        world = robots.world
+        unsure = 0
+        for round_ in range(4):
+            # Half the robots against the wall (eyes beyond the wall's inscribed circle, some in
+            # a panel), walls from the lowest to the highest.
+            radius = np.where(np.arange(n) % 2, 18.0, 18.0 * np.sqrt(rng.uniform(0, 1, n)))
+            angle = rng.uniform(-np.pi, np.pi, n)
+            poses = np.column_stack(
+                [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi, n)]
+            )
+            heights = [rng.uniform(5, 40, n), np.full(n, 5.0), np.full(n, 40.0)][round_ % 3]
+            robots.set_eyes(rng.uniform(0, np.pi, n), rng.uniform(np.pi / 36, np.pi / 2, n))
+            robots.reset(poses, wall_heights=heights, seeds=round_)
+            for _ in range(8):
+                robots.drive(rng.uniform(-1, 1, (n, 2)))
+                robots.step()
+                np.testing.assert_array_equal(world.photo(), world.cast_sight().mean(axis=-1))
+                unsure += world.sight.see(*_axes(*world.eye_rays()))[1].sum()
+        assert unsure < 0.05 * 4 * 8 * n, "the geometry decides almost every robot's samples"
+
+
+def _axes(origins, directions):
+    """Rays as Sight.see takes them: one array per axis."""
+    return tuple(origins[..., i] for i in range(3)), tuple(directions[..., i] for i in range(3))
+
+
+def _seam_rays(rng, n, heights, offsets):
+    """n eyes inside the arena, each with one sample aimed at a point of the wall (a corner of
+    its panels for one in five) a random one of ``offsets`` (m) above the wall's foot or top;
+    and each sample's offset."""
+    s = WorldParams().scale
+    radius = 19.9 * np.sqrt(rng.uniform(0, 1, n))
+    angle = rng.uniform(-np.pi, np.pi, n)
+    eye_z = rng.uniform(0.5, heights - 0.5)
+    origins = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), eye_z]) * s
+    phi = 2 * np.pi * rng.integers(0, 36, n) / 36
+    half_face = ARENA_RADIUS * np.tan(np.pi / 36)
+    along = np.where(rng.uniform(size=n) < 0.2, half_face, rng.uniform(-1, 1, n) * half_face)
+    x = ARENA_RADIUS * np.cos(phi) - along * np.sin(phi)
+    y = ARENA_RADIUS * np.sin(phi) + along * np.cos(phi)
+    seam = np.where(rng.uniform(size=n) < 0.5, 0.0, heights)
+    offset = rng.choice(offsets, n)
+    directions = np.column_stack([x * s, y * s, seam * s + offset]) - origins
+    return origins, directions / np.linalg.norm(directions, axis=1, keepdims=True), offset
+
+
+def test_sight_decides_samples_at_the_walls_edges_as_the_rays_do():
+    offsets = np.array([0, 1e-12, 5e-10, 1e-9, 2e-9, 1e-8, 1e-7, 1e-5])
+    offsets = np.concatenate([offsets, -offsets])
+    rng = np.random.default_rng(8)
+    n = 256
+    with SimBackend(n) as robots:
+        world = robots.world
+        names = np.array([world.model.geom(i).name for i in range(world.model.ngeom)])
+        for round_ in range(12):
+            heights = [rng.uniform(5, 40, n), np.full(n, 5.0), np.full(n, 40.0)][round_ % 3]
+            robots.reset(np.zeros((n, 3)), wall_heights=heights, seeds=round_)
+            origins, directions, offset = _seam_rays(rng, 2 * n, np.repeat(heights, 2), offsets)
+            origins, directions = origins.reshape(n, 2, 3), directions.reshape(n, 2, 1, 3)
+            _, geomid = world.batch.ray(
+                origins, directions.reshape(n, 2, 3), geomgroup=[1, 0, 0, 1, 0, 0]
+            )
+            cast = ~np.char.startswith(names[geomid], "wall")
+            white, unsure = world.sight.see(*_axes(origins, directions))
+            np.testing.assert_array_equal(white[~unsure, :, 0], cast[~unsure])
+            clear = (np.abs(offset.reshape(n, 2)) >= 1e-8).all(axis=1)
+            assert clear.any() and not unsure[clear].any(), "10 nm off an edge is decided"
+
+
+def test_an_eye_in_a_panel_is_left_to_the_rays_and_one_at_a_corner_is_not():
+    s = WorldParams().scale
+    corner = ARENA_RADIUS / np.cos(np.pi / 36)  # the circle through the panels' corners
+    in_panel = [corner - 0.01, 0.0, 3.0]  # beyond the middle of panel 0's face
+    at_corner = [corner - 0.01, 0.0, 3.0]
+    at_corner[:2] = (corner - 0.01) * np.cos(np.pi / 36), (corner - 0.01) * np.sin(np.pi / 36)
+    origins = np.array([[in_panel] * 2, [at_corner] * 2]) * s
+    directions = np.broadcast_to([-1.0, 0.0, 0.0], (2, 2, 1, 3))
+    with SimBackend(2) as robots:
+        robots.reset(np.zeros((2, 3)))
+        white, unsure = robots.world.sight.see(*_axes(origins, directions))
+    assert unsure.tolist() == [True, False]
+    assert not white[1].any(), "looking level across the arena: the far wall"
+
+
+def test_a_robots_rays_are_the_same_cast_with_the_batch_or_on_their_own():
+    rng = np.random.default_rng(2)
+    n = 64
+    with SimBackend(n) as robots:
+        robots.set_eyes(rng.uniform(0, np.pi, n), rng.uniform(0.1, 1.5, n))
+        robots.reset(np.column_stack([rng.uniform(-12, 12, (n, 2)), rng.uniform(-3, 3, n)]))
+        robots.drive(rng.uniform(-1, 1, (n, 2)))
+        robots.step()
+        world = robots.world
+        rows = np.flatnonzero(rng.uniform(size=n) < 0.3)
+        for whole, some in zip(world.eye_rays(), world.eye_rays(rows), strict=True):
+            np.testing.assert_array_equal(whole[rows], some)
+        np.testing.assert_array_equal(world.cast_sight()[rows], world.cast_sight(rows))
