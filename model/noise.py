@@ -28,10 +28,11 @@ def robot_keys(seed: int, n: int) -> np.ndarray:
     return np.random.SeedSequence(seed).generate_state(n, dtype=np.uint64)
 
 
-def uniform(keys: np.ndarray, counter: int, nchannel: int) -> np.ndarray:
-    """(N, nchannel) values uniform in [-1, 1) for the N keys at one counter value."""
+def uniform(keys: np.ndarray, counter: int | np.ndarray, nchannel: int) -> np.ndarray:
+    """(N, nchannel) values uniform in [-1, 1) for the N keys at one counter value, or at each
+    key's own ((N,) counters); (S, N, nchannel) at S counter values ((S, 1) counters)."""
     with np.errstate(over="ignore"):
-        base = _splitmix(keys.astype(np.uint64) ^ (np.uint64(counter) * _STEP))
+        base = _splitmix(keys.astype(np.uint64) ^ (np.asarray(counter, np.uint64) * _STEP))
         channels = np.arange(1, nchannel + 1, dtype=np.uint64) * _GOLDEN
-        bits = _splitmix(base[:, None] ^ channels[None, :])
+        bits = _splitmix(base[..., None] ^ channels)
     return (bits >> np.uint64(11)).astype(np.float64) * (2.0 / 2.0**53) - 1.0

@@ -114,33 +114,35 @@ class Sight:
         high = np.maximum(wall_z.max(axis=1) + self._wall_half, ceiling_z - self._ceiling_half)
         if (bottom > self._floor + _ROUNDING).any() or (high - low > _ROUNDING).any():
             raise RuntimeError("the wall must stand on the floor and reach the ceiling")
-        self._top_low = low[:, None, None]
-        self._top_high = high[:, None, None]
+        self._top_low = low
+        self._top_high = high
 
     def see(
         self, origins: tuple[np.ndarray, ...], directions: tuple[np.ndarray, ...]
     ) -> tuple[np.ndarray, np.ndarray]:
         """Whether each sample sees white, and which robots are unsure.
 
+        Arrays are shaped eye, sample, robot (the robots last, for numpy's inner loops).
+
         Args:
-          origins: x, y, z of each eye, (N, 2) each, metres in the world frame.
-          directions: x, y, z of each sample's direction, (N, 2, S) each.
+          origins: x, y, z of each eye, (2, R) each, metres in the world frame.
+          directions: x, y, z of each sample's direction, (2, S, R) each.
 
         Returns:
-          white (N, 2, S) bool, valid for the robots not unsure; unsure (N,) bool: robots with a
+          white (2, S, R) bool, valid for the robots not unsure; unsure (R,) bool: robots with a
           sample too close to call, whose rays must be cast.
         """
         ex, ey, ez = origins
-        ox, oy, oz = ex[:, :, None], ey[:, :, None], ez[:, :, None]
+        ox, oy, oz = ex[:, None], ey[:, None], ez[:, None]
         vx, vy, vz = directions
         floor, top_low, top_high = self._floor, self._top_low, self._top_high
+        radius2 = ex * ex + ey * ey
         with np.errstate(divide="ignore", invalid="ignore"):  # unsure where NaN
-            radius2 = ox * ox + oy * oy
             a = vx * vx + vy * vy
             b = ox * vx + oy * vy
             b2 = b * b
-            t_in = (np.sqrt(b2 - a * (radius2 - self._inner**2)) - b) / a
-            t_out = (np.sqrt(b2 - a * (radius2 - self._outer**2)) - b) / a
+            t_in = (np.sqrt(b2 - a * (radius2 - self._inner**2)[:, None]) - b) / a
+            t_out = (np.sqrt(b2 - a * (radius2 - self._outer**2)[:, None]) - b) / a
             z_in = oz + t_in * vz
             z_out = oz + t_out * vz
         low = np.minimum(z_in, z_out)
@@ -149,25 +151,24 @@ class Sight:
         white = (high < floor - MARGIN) | (low > top_high + MARGIN)
         # The circles bound nothing for an eye at or beyond the inscribed one: its samples are
         # met with the K-gon, unless it is in a panel (or at the floor or the wall's top).
-        beyond = ex * ex + ey * ey >= (self._inner - MARGIN) ** 2
-        outside = (ez <= floor + MARGIN) | (ez >= top_low[:, :, 0] - MARGIN)
+        beyond = radius2 >= (self._inner - MARGIN) ** 2
+        outside = (ez <= floor + MARGIN) | (ez >= top_low - MARGIN)
         if beyond.any():
-            i, j = np.nonzero(beyond)
+            j, i = np.nonzero(beyond)
             slack = self._plane - (
-                ex[i, j, None] * self._normal[:, 0] + ey[i, j, None] * self._normal[:, 1]
+                ex[j, i, None] * self._normal[:, 0] + ey[j, i, None] * self._normal[:, 1]
             )
-            outside[i, j] |= slack.min(axis=1) < MARGIN
-        unsure = outside.any(axis=1)
-        left = (~(black | white) | beyond[:, :, None]) & ~unsure[:, None, None]
+            outside[j, i] |= slack.min(axis=1) < MARGIN
+        unsure = outside.any(axis=0)
+        left = (~(black | white) | beyond[:, None]) & ~unsure
         if left.any():
-            i, j, k = np.nonzero(left)
+            j, k, i = np.nonzero(left)
             hit = self._polygon_heights(
-                ex[i, j], ey[i, j], ez[i, j], vx[i, j, k], vy[i, j, k], vz[i, j, k]
+                ex[j, i], ey[j, i], ez[j, i], vx[j, k, i], vy[j, k, i], vz[j, k, i]
             )
-            low_top, high_top = top_low[i, 0, 0], top_high[i, 0, 0]
-            seen = (hit < floor - MARGIN) | (hit > high_top + MARGIN)
-            sure = seen | ((hit > floor + MARGIN) & (hit < low_top - MARGIN))
-            white[i, j, k] = seen
+            seen = (hit < floor - MARGIN) | (hit > top_high[i] + MARGIN)
+            sure = seen | ((hit > floor + MARGIN) & (hit < top_low[i] - MARGIN))
+            white[j, k, i] = seen
             unsure[i[~sure]] = True
         return white, unsure
 

@@ -170,11 +170,9 @@ class World:
         origins, directions = eyes.eye_rays_body(self.mount, self.accept)
         self._eye_origins = origins * self.config.scale
         self._eye_dirs = directions.reshape(self.n, 2 * eyes.SAMPLES, 3)
-        # The same, one contiguous (N, 2[, 16]) array per axis, for the sight's fast path.
-        self._eye_origin_axes = tuple(
-            np.ascontiguousarray(self._eye_origins[..., i]) for i in range(3)
-        )
-        self._eye_dir_axes = tuple(np.ascontiguousarray(directions[..., i]) for i in range(3))
+        # The same, one array per axis shaped eye, sample, robot, for the sight's fast path.
+        self._eye_origin_axes = tuple(self._eye_origins[..., i].T.copy() for i in range(3))
+        self._eye_dir_axes = tuple(directions[..., i].transpose(1, 2, 0).copy() for i in range(3))
 
     def step(self, motors: np.ndarray) -> None:
         """Advance one control timestep with (N, 2) wheel commands in [-1, 1] (left, right)."""
@@ -228,18 +226,14 @@ class World:
         rot = _rotation(q[:, 3:7])
         eo, ed = self._eye_origin_axes, self._eye_dir_axes
         origins = tuple(
-            r[0][:, None] * eo[0] + r[1][:, None] * eo[1] + r[2][:, None] * eo[2] + q[:, i, None]
-            for i, r in enumerate(rot)
+            r[0] * eo[0] + r[1] * eo[1] + r[2] * eo[2] + q[:, i] for i, r in enumerate(rot)
         )
-        directions = tuple(
-            r[0][:, None, None] * ed[0] + r[1][:, None, None] * ed[1] + r[2][:, None, None] * ed[2]
-            for r in rot
-        )
+        directions = tuple(r[0] * ed[0] + r[1] * ed[1] + r[2] * ed[2] for r in rot)
         white, unsure = self.sight.see(origins, directions)
         if unsure.any():
-            rows = np.flatnonzero(unsure)
-            white[rows] = self.cast_sight(rows)
-        return white.sum(axis=-1) / eyes.SAMPLES
+            cast = np.flatnonzero(unsure)
+            white[:, :, cast] = self.cast_sight(cast).transpose(1, 2, 0)
+        return np.ascontiguousarray(white.sum(axis=1).T) / eyes.SAMPLES
 
     def cast_sight(self, rows: np.ndarray | None = None) -> np.ndarray:
         """(R, 2, 16) whether each sample of the robots ``rows`` (default: all) sees white, by

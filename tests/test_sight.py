@@ -152,8 +152,12 @@ def test_photo_is_exactly_what_casting_every_ray_gives():
 
 
 def _axes(origins, directions):
-    """Rays as Sight.see takes them: one array per axis."""
-    return tuple(origins[..., i] for i in range(3)), tuple(directions[..., i] for i in range(3))
+    """Rays (R, 2, 3) and (R, 2, S, 3) as Sight.see takes them: one array per axis, shaped
+    eye, sample, robot."""
+    return (
+        tuple(origins[..., i].T for i in range(3)),
+        tuple(directions[..., i].transpose(1, 2, 0) for i in range(3)),
+    )
 
 
 def _seam_rays(rng, n, heights, offsets):
@@ -194,7 +198,7 @@ def test_sight_decides_samples_at_the_walls_edges_as_the_rays_do():
             )
             cast = ~np.char.startswith(names[geomid], "wall")
             white, unsure = world.sight.see(*_axes(origins, directions))
-            np.testing.assert_array_equal(white[~unsure, :, 0], cast[~unsure])
+            np.testing.assert_array_equal(white[:, 0].T[~unsure], cast[~unsure])
             clear = (np.abs(offset.reshape(n, 2)) >= 1e-8).all(axis=1)
             assert clear.any() and not unsure[clear].any(), "10 nm off an edge is decided"
 
@@ -211,7 +215,7 @@ def test_an_eye_in_a_panel_is_left_to_the_rays_and_one_at_a_corner_is_not():
         robots.reset(np.zeros((2, 3)))
         white, unsure = robots.world.sight.see(*_axes(origins, directions))
     assert unsure.tolist() == [True, False]
-    assert not white[1].any(), "looking level across the arena: the far wall"
+    assert not white[..., 1].any(), "looking level across the arena: the far wall"
 
 
 def test_a_robots_rays_are_the_same_cast_with_the_batch_or_on_their_own():

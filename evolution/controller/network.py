@@ -184,51 +184,61 @@ class NetworkBatch:
             links[i, : len(net.links)] = net.links
             mask[i, : len(net.links)] = True
         p = self.params
-        kind = links[:, :, 2]
-        self._source = links[:, :, 0]
-        self._excitatory = np.where(mask & (kind == EXCITATORY), p.excitatory_weight, 0.0)
-        self._inhibitory = np.where(mask & (kind == INHIBITORY), p.inhibitory_weight, 0.0)
-        # Flat target index n * width + target, for one bincount over the whole batch.
-        self._target = (np.arange(self.n)[:, None] * self.width + links[:, :, 1]).ravel()
-        self._rows = np.arange(self.n)[:, None]
+        source, target, kind = links[:, :, 0], links[:, :, 1], links[:, :, 2]
+        # The state of a time-slice is (N, 2 * width): every unit's excitatory output, then its
+        # inhibitory output. An excitatory link carries its source's first, an inhibitory link
+        # its source's second, into its target's excitatory sum or inhibitory input: one
+        # gather and one bincount over the whole batch, on flat indices row * 2 * width + unit.
+        inhibitory = kind == INHIBITORY
+        channel = np.where(inhibitory, self.width, 0)
+        row = np.arange(self.n)[:, None] * 2 * self.width
+        self._gather = (row + channel + source).ravel()
+        self._target = (row + channel + target).ravel()
+        self._weight = np.where(
+            mask, np.where(inhibitory, p.inhibitory_weight, p.excitatory_weight), 0.0
+        ).ravel()
+        self._links = width_links
         self._real_units = np.arange(self.width)[None, :] < self.n_units[:, None]
         self._history = p.delay + 1
         self.reset()
 
     def reset(self) -> None:
         """Silence every unit (no activity in flight) and restart the noise counter."""
-        self._excite = np.zeros((self._history, self.n, self.width))
-        self._inhibit = np.zeros((self._history, self.n, self.width))
+        self._state = np.zeros((self._history, self.n, 2 * self.width))
         self.slice = 0
 
     @property
     def activity(self) -> np.ndarray:
         """(N, width) every unit's excitatory output at the last time-slice (padding: 0)."""
-        return self._excite[(self.slice - 1) % self._history]
+        return self._state[(self.slice - 1) % self._history, :, : self.width]
 
     def step(self, tactile: np.ndarray, photo: np.ndarray) -> np.ndarray:
         """Run one control timestep's time-slices on (N, 6) tactile and (N, 2) photo inputs;
         return (N, 2) wheel commands in [-1, 1]."""
         inputs = np.concatenate([tactile, photo], axis=1).astype(np.float64)
-        for _ in range(self.params.slices_per_step):
-            self.tick(inputs)
+        slices = self.params.slices_per_step
+        counters = self.slice + np.arange(slices, dtype=np.uint64)[:, None]
+        jitter = self.params.noise * noise.uniform(self.keys, counters, self.width)
+        for k in range(slices):
+            self._tick(inputs, jitter[k])
         return motors_from_outputs(self.activity[:, FIRST_OUTPUT:FIRST_HIDDEN])
 
     def tick(self, inputs: np.ndarray) -> np.ndarray:
         """Run one time-slice with (N, 8) input-unit drives; return the (N, width) activity."""
-        p = self.params
-        size = self.n * self.width
-        past = (self.slice - p.delay) % self._history
-        excite_in = self._excite[past][self._rows, self._source] * self._excitatory
-        inhibit_in = self._inhibit[past][self._rows, self._source] * self._inhibitory
-        total = np.bincount(self._target, excite_in.ravel(), size).reshape(self.n, self.width)
-        veto = np.bincount(self._target, inhibit_in.ravel(), size).reshape(self.n, self.width)
+        jitter = self.params.noise * noise.uniform(self.keys, self.slice, self.width)
+        return self._tick(inputs, jitter)
+
+    def _tick(self, inputs: np.ndarray, jitter: np.ndarray) -> np.ndarray:
+        p, n, width = self.params, self.n, self.width
+        past = self._state[(self.slice - p.delay) % self._history].ravel()
+        carried = past.take(self._gather) * self._weight
+        summed = np.bincount(self._target, carried, n * 2 * width).reshape(n, 2 * width)
+        total, veto = summed[:, :width], summed[:, width:]
         total[:, :N_INPUTS] += inputs
-        jitter = p.noise * noise.uniform(self.keys, self.slice, self.width)
         excite = np.clip(np.tanh(total) + jitter, 0.0, 1.0)
         excite[(veto > p.veto_threshold) | ~self._real_units] = 0.0
-        now = self.slice % self._history
-        self._excite[now] = excite
-        self._inhibit[now] = (total > p.inhibit_threshold) & self._real_units
+        now = self._state[self.slice % self._history]
+        now[:, :width] = excite
+        now[:, width:] = (total > p.inhibit_threshold) & self._real_units
         self.slice += 1
         return excite
