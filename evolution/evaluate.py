@@ -21,6 +21,12 @@ from sagabot.evolution.trial import Observer, Progress, run_trial
 from sagabot.hal.api import Backend
 from sagabot.hal.sim import SimBackend
 
+#: Groups the robots of an evaluation run in (``run_trial``): with more than one, a group's
+#: physics steps in the background while the next group's sensors are read and its networks
+#: step. One: on this project's two busy cores two groups measured some 5% slower than all the
+#: robots stepped at once (README, Throughput); ``sagabot bench evaluation`` times both.
+GROUPS = 1
+
 
 def evaluate(
     genotypes: Sequence[Genotype],
@@ -31,6 +37,7 @@ def evaluate(
     backend: Backend | None = None,
     progress: Callable[[int, int], None] | None = None,
     observers: Sequence[Observer] = (),
+    groups: int = GROUPS,
 ) -> np.ndarray:
     """(P, T) trial scores E of P genotypes under their draws.
 
@@ -42,6 +49,7 @@ def evaluate(
       backend: N = P x T robots to run on (made, and closed, here if None).
       progress: called as progress(t, steps) before each timestep.
       observers: watch the trial as well (a ``TraceRecorder`` keeps every step).
+      groups: groups of robots pipelined in the trial loop; the scores do not depend on it.
     """
     p, t = draws.shape
     if len(genotypes) != p:
@@ -51,7 +59,9 @@ def evaluate(
         observers = (*observers, Progress(progress, task.steps))
     robots = SimBackend(p * t) if backend is None else backend
     try:
-        trace = run_trial(robots, controller, task, draws, observers=observers, activity=False)
+        trace = run_trial(
+            robots, controller, task, draws, observers=observers, activity=False, groups=groups
+        )
     finally:
         if backend is None:
             robots.close()

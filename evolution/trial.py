@@ -3,7 +3,10 @@ observers; and the one trace format.
 
 Evaluation, ``sagabot trial``, replay and transfer all run :func:`run_trial`. Each control
 timestep: read the sensors, let the observers see them (a video frame is recorded here), drive
-with the controller's commands, step, read the pose and score it under the task. The
+with the controller's commands, step, read the pose and score it under the task. The robots may
+run in groups, pipelined: while one group's physics steps on a thread of its own (MuJoCo
+releases the GIL), the next group reads its sensors and its controller acts; each robot's
+trial is the same, bit for bit, for any number of groups. The
 :class:`TraceRecorder` observer keeps everything (poses, sensors, motors, scores and, for an
 evolved controller, every unit's activity) as a :class:`TrialTrace`; its CSV form
 (:data:`TRACE_COLUMNS` plus one column per unit) is the same wherever a trace is written.
@@ -11,13 +14,15 @@ evolved controller, every unit's activity) as a :class:`TrialTrace`; its CSV for
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
 import dataclasses
 import io
+import itertools
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -57,7 +62,16 @@ class Step:
 class Observer:
     """Watches a trial; override what it needs. Called in this order: ``started`` after the
     reset, then per timestep ``sensed`` (before the controller acts) and ``stepped``, then
-    ``ended`` once the last step is done (not when the trial fails)."""
+    ``ended`` once the last step is done (not when the trial fails).
+
+    With the robots in groups (``run_trial``'s ``groups``), ``sensed`` comes once the last
+    group has read its sensors, the groups before it having acted already, and ``stepped`` once
+    every group has stepped; an observer that reads the backend itself (``live``) has the
+    trial run its robots as one group.
+    """
+
+    #: Whether it reads the backend during the trial (a video frame of the state at ``sensed``).
+    live = False
 
     def started(self, start: np.ndarray, controller: Controller, backend: Backend) -> None:
         """The robots rest at ``start`` (N, 3)."""
@@ -224,6 +238,8 @@ class VideoFrames(Observer):
     the trial's video afterwards (``sagabot.model.render.write_trial_video``): on a simulated
     backend only, which can offer its state (``SimBackend.recorder``)."""
 
+    live = True
+
     def __init__(self, robot: int = 0) -> None:
         self.robot = robot
         self.recorder: TrialRecorder | None = None
@@ -282,6 +298,7 @@ def run_trial(
     *,
     observers: Sequence[Observer] = (),
     activity: bool = True,
+    groups: int = 1,
 ) -> TrialTrace:
     """Run one trial of ``task.steps`` control timesteps of the backend's N robots.
 
@@ -297,6 +314,10 @@ def run_trial(
       draws: each robot's start pose, wall height and noise seed.
       observers: watch every step (video frames, a trace file, progress).
       activity: whether the returned trace holds the units' activity.
+      groups: run the robots in this many groups of consecutive robots, each group's step
+        running in the background while the next group senses and acts; the trial is the same
+        for any number. One group where the backend or the controller cannot be split
+        (``Backend.part``, ``Controller.part``) or an observer is ``live``.
 
     Returns:
       The trace of the trial.
@@ -304,6 +325,8 @@ def run_trial(
     n = draws.seeds.size
     if n != backend.n:
         raise ValueError(f"draws for {n} trials but the backend has {backend.n} robots")
+    if isinstance(groups, bool) or not isinstance(groups, int) or groups < 1:
+        raise ValueError(f"groups must be an integer >= 1, got {groups!r}")
     recorder = TraceRecorder(activity=activity)
     watchers = (recorder, *observers)
     if controller.eyes is not None:
@@ -315,20 +338,147 @@ def run_trial(
     start = backend.pose()
     for watcher in watchers:
         watcher.started(start, controller, backend)
-    for t in range(task.steps):
-        sensors = backend.read()
-        for watcher in watchers:
-            watcher.sensed(t, sensors)
-        motors = controller(sensors)
-        backend.drive(motors)
-        backend.step()
-        pose = backend.pose()
-        step = Step(t, sensors, motors, pose, task.pose_scores(pose), controller.activity())
-        for watcher in watchers:
-            watcher.stepped(step)
+    lanes = _lanes(backend, controller, groups, watchers)
+    last = len(lanes) - 1
+    timesteps: dict[int, _Timestep] = {}
+    with _Stepper(background=len(lanes) > 1) as stepper:
+
+        def land(lane: int, t: int) -> None:
+            """Lane ``lane``'s step of timestep ``t`` is done: its pose; the observers see the
+            timestep once the last lane's is."""
+            stepper.wait(lane)
+            done = timesteps[t]
+            done.poses.append(lanes[lane].robots.pose())
+            if lane == last:
+                del timesteps[t]
+                pose = _joined(done.poses)
+                activity = None if any(a is None for a in done.activity) else done.activity
+                step = Step(
+                    t,
+                    done.sensors,
+                    _joined(done.motors),
+                    pose,
+                    task.pose_scores(pose),
+                    None if activity is None else _joined(activity),
+                )
+                for watcher in watchers:
+                    watcher.stepped(step)
+
+        for t in range(task.steps):
+            now = timesteps[t] = _Timestep()
+            for lane, (robots, acting) in enumerate(lanes):
+                if t:
+                    land(lane, t - 1)
+                sensors = robots.read()
+                now.readings.append(sensors)
+                if lane == last:
+                    now.sensors = _joined_sensors(now.readings)
+                    for watcher in watchers:
+                        watcher.sensed(t, now.sensors)
+                motors = acting(sensors)
+                now.motors.append(motors)
+                now.activity.append(acting.activity())
+                robots.drive(motors)
+                stepper.start(lane, robots)
+        for lane in range(len(lanes)):
+            land(lane, task.steps - 1)
     for watcher in watchers:
         watcher.ended()
     return recorder.trace()
+
+
+class _Lane(NamedTuple):
+    """A group of the trial's robots: its part of the backend and of the controller."""
+
+    robots: Backend
+    controller: Controller
+
+
+@dataclasses.dataclass
+class _Timestep:
+    """What the lanes did in one timestep, lane by lane, until every lane has stepped."""
+
+    readings: list[Sensors] = dataclasses.field(default_factory=list)
+    sensors: Sensors | None = None
+    motors: list[np.ndarray] = dataclasses.field(default_factory=list)
+    activity: list[np.ndarray | None] = dataclasses.field(default_factory=list)
+    poses: list[np.ndarray] = dataclasses.field(default_factory=list)
+
+
+def _lanes(
+    backend: Backend, controller: Controller, groups: int, watchers: Sequence[Observer]
+) -> list[_Lane]:
+    """The robots in ``groups`` lanes of consecutive robots, as even as can be; one lane, the
+    whole backend and controller, where they cannot be split or a watcher is live."""
+    k = min(groups, backend.n)
+    if k == 1 or any(watcher.live for watcher in watchers):
+        return [_Lane(backend, controller)]
+    bounds = list(itertools.pairwise(np.linspace(0, backend.n, k + 1).round().astype(int)))
+    parts = [backend.part(int(a), int(b)) for a, b in bounds]
+    if any(part is None for part in parts):
+        return [_Lane(backend, controller)]
+    acting = [controller.part(int(a), int(b)) for a, b in bounds]
+    if any(part is None for part in acting):
+        return [_Lane(backend, controller)]
+    return [_Lane(r, c) for r, c in zip(parts, acting, strict=True)]
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """The lanes' rows as one array (one lane's as it is)."""
+    return parts[0] if len(parts) == 1 else np.concatenate([np.asarray(p) for p in parts])
+
+
+def _joined_sensors(parts: list[Sensors]) -> Sensors:
+    """The lanes' readings as one (one lane's as it is)."""
+    if len(parts) == 1:
+        return parts[0]
+    return Sensors(
+        tactile=_joined([p.tactile for p in parts]), photo=_joined([p.photo for p in parts])
+    )
+
+
+class _Stepper:
+    """Steps the lanes' robots: on a thread of its own, one lane after another in the order
+    started, while the caller goes on (``background``); or there and then. After a failed step
+    it steps no more, and leaving the ``with`` block waits for the step under way."""
+
+    def __init__(self, *, background: bool) -> None:
+        self._pool = (
+            concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sagabot-step")
+            if background
+            else None
+        )
+        self._stepping: dict[int, concurrent.futures.Future[None]] = {}
+        self._failed = False
+
+    def __enter__(self) -> _Stepper:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def start(self, lane: int, robots: Backend) -> None:
+        """Step lane ``lane``'s robots."""
+        if self._pool is None:
+            robots.step()
+        else:
+            self._stepping[lane] = self._pool.submit(self._step, robots)
+
+    def wait(self, lane: int) -> None:
+        """Wait until lane ``lane``'s step is done; raise what it raised."""
+        stepping = self._stepping.pop(lane, None)
+        if stepping is not None:
+            stepping.result()
+
+    def _step(self, robots: Backend) -> None:
+        if self._failed:
+            raise RuntimeError("not stepped: another group's step failed first")
+        try:
+            robots.step()
+        except BaseException:
+            self._failed = True
+            raise
 
 
 def write_trace_csv(path: str | os.PathLike[str], trace: TrialTrace, robot: int = 0) -> Path:

@@ -145,6 +145,18 @@ class Backend(abc.ABC):
         self._check_open()
         return self._pose()
 
+    def part(self, start: int, stop: int) -> Backend | None:
+        """Robots ``start``..``stop - 1`` as a backend of their own, or None where the robots
+        cannot be run apart (hardware: one robot).
+
+        A part reads, drives, steps and poses its own robots, as the whole would; resetting
+        and the eyes stay with the whole. Parts of one backend may be used from two threads at
+        once: one part stepping while others are read, driven and posed (the trial loop's
+        groups, ``sagabot.evolution.trial.run_trial``).
+        """
+        self._check_open()
+        return None
+
     def close(self) -> None:
         """Stop the motors and release the backend. Safe to call again; if stopping fails, the
         error propagates and the backend stays open, so that a retry tries to stop again."""

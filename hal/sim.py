@@ -11,7 +11,7 @@ from sagabot.hal.api import Backend, HalError, HalFault, Sensors
 from sagabot.hal.checks import checked_array, checked_poses
 from sagabot.model import noise
 from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldParams
-from sagabot.model.world import World, WorldDiverged
+from sagabot.model.world import ALL, World, WorldDiverged
 
 if TYPE_CHECKING:
     from sagabot.model.render import TrialRecorder
@@ -82,6 +82,16 @@ class SimBackend(Backend):
         self._check_open()
         return TrialRecorder(self.world, robot=robot)
 
+    def part(self, start: int, stop: int) -> Backend | None:
+        """Robots ``start``..``stop - 1`` over this backend's world (``Backend.part``); None
+        in camera mode, whose renderer reads the whole batch."""
+        self._check_open()
+        if not 0 <= start < stop <= self.n:
+            raise ValueError(
+                f"a part must be robots start..stop-1 of 0..{self.n - 1}, got {start}..{stop - 1}"
+            )
+        return None if self._camera else _Part(self, slice(start, stop))
+
     def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
         self.world.set_eyes(mount, accept)
 
@@ -93,10 +103,13 @@ class SimBackend(Backend):
         self._motors = motors
 
     def _step(self) -> None:
+        self._step_rows(self._motors, ALL)
+
+    def _step_rows(self, motors: np.ndarray, rows: slice) -> None:
         if not self._was_reset:
             raise HalError("reset() must be called before the first step()")
         try:
-            self.world.step(self._motors)
+            self.world.step(motors, rows)
         except (WorldDiverged, SimulationError) as error:
             self.world.stop()
             raise HalFault(f"simulation failed: {error}") from error
@@ -109,6 +122,45 @@ class SimBackend(Backend):
         self.world.stop()
         if self._camera is not None:
             self._camera.close()
+
+
+class _Part(Backend):
+    """Some robots of a :class:`SimBackend`, stepped, read and posed apart from the others."""
+
+    pose_source = "exact"
+
+    def __init__(self, whole: SimBackend, rows: slice) -> None:
+        super().__init__(rows.stop - rows.start)
+        self.control_dt = whole.control_dt
+        self._whole = whole
+        self._rows = rows
+        self._motors = np.zeros((self.n, 2))
+
+    def _check_open(self) -> None:
+        super()._check_open()
+        self._whole._check_open()
+
+    def _reset(self, poses: object, wall_heights: object, seeds: object) -> None:
+        raise HalError("reset the whole backend, not a part of it")
+
+    def _set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
+        raise HalError("set the eyes of the whole backend, not of a part of it")
+
+    def _read(self) -> Sensors:
+        world = self._whole.world
+        return Sensors(tactile=world.tactile(self._rows), photo=world.photo(self._rows))
+
+    def _drive(self, motors: np.ndarray) -> None:
+        self._motors = motors
+
+    def _step(self) -> None:
+        self._whole._step_rows(self._motors, self._rows)
+
+    def _pose(self) -> np.ndarray:
+        return self._whole.world.poses(self._rows)
+
+    def _close(self) -> None:
+        """The whole backend's to stop and release."""
 
 
 def _noise_keys(seeds: object, n: int) -> np.ndarray:

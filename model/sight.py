@@ -118,15 +118,19 @@ class Sight:
         self._top_high = high
 
     def see(
-        self, origins: tuple[np.ndarray, ...], directions: tuple[np.ndarray, ...]
+        self,
+        origins: tuple[np.ndarray, ...],
+        directions: tuple[np.ndarray, ...],
+        rows: slice = slice(None),
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Whether each sample sees white, and which robots are unsure.
+        """Whether each sample of the robots ``rows`` sees white, and which robots are unsure.
 
         Arrays are shaped eye, sample, robot (the robots last, for numpy's inner loops).
 
         Args:
           origins: x, y, z of each eye, (2, R) each, metres in the world frame.
           directions: x, y, z of each sample's direction, (2, S, R) each.
+          rows: the robots (of the N of ``set_heights``) whose eyes these are.
 
         Returns:
           white (2, S, R) bool, valid for the robots not unsure; unsure (R,) bool: robots with a
@@ -135,7 +139,7 @@ class Sight:
         ex, ey, ez = origins
         ox, oy, oz = ex[:, None], ey[:, None], ez[:, None]
         vx, vy, vz = directions
-        floor, top_low, top_high = self._floor, self._top_low, self._top_high
+        floor, top_low, top_high = self._floor, self._top_low[rows], self._top_high[rows]
         radius2 = ex * ex + ey * ey
         with np.errstate(divide="ignore", invalid="ignore"):  # unsure where NaN
             a = vx * vx + vy * vy

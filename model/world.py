@@ -11,6 +11,8 @@ bit-identical for any thread count, and robot k of a batch behaves exactly as th
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
 from mujoco.batch import Batch
@@ -29,6 +31,8 @@ _DIVERGENCE_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQACC),
     int(mujoco.mjtWarning.mjWARN_BADCTRL),
 ]
+#: Every robot of the batch, as the ``rows`` of a method.
+ALL = slice(None)
 #: Eye settings of a new world, until set_eyes: radians.
 DEFAULT_MOUNT = np.pi / 4
 DEFAULT_ACCEPT = np.pi / 4
@@ -70,6 +74,10 @@ def _rotation(quat: np.ndarray) -> list[list[np.ndarray]]:
 class World:
     """A batch of N robots in N arenas.
 
+    Stepping, sensing and poses take the robots ``rows`` (a slice; default :data:`ALL`): one
+    thread may step some robots while another reads the sensors and poses of others, and each
+    robot's results do not depend on how its batch is cut into rows.
+
     Args:
       n: number of robots.
       config: the physical parameters; defaults to :class:`WorldParams`.
@@ -82,6 +90,8 @@ class World:
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
         m = self.model
         self.batch = Batch(m, n, nthread=nthread)
+        # One Batch call at a time: each reports its failures through the batch's status.
+        self._calls = threading.Lock()
         self._qpos = self.batch.bind("qpos")
         self._qvel = self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
@@ -132,7 +142,7 @@ class World:
         self.wall_heights = np.full(n, WALL_HEIGHT)
         self.set_eyes(np.full(n, DEFAULT_MOUNT), np.full(n, DEFAULT_ACCEPT))
         self.keys = noise.robot_keys(0, n)
-        self.steps = 0
+        self._clock = np.zeros(n, dtype=np.uint64)  # control timesteps each robot has taken
 
     def reset(self, poses: np.ndarray, wall_heights: np.ndarray, keys: np.ndarray) -> None:
         """Put robot i at rest at poses[i] = (x, y, heading) in an arena of wall_heights[i]."""
@@ -160,8 +170,13 @@ class World:
             self._geom_pos[:, self._walls, 2], self._geom_pos[:, self._ceiling, 2]
         )
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
-        self.steps = 0
+        self._clock[:] = 0
         self.batch.forward()
+
+    @property
+    def steps(self) -> int:
+        """Control timesteps taken since the reset (by the robots furthest on)."""
+        return int(self._clock.max()) if self.n else 0
 
     def set_eyes(self, mount: np.ndarray, accept: np.ndarray) -> None:
         """Set each robot's mounting and acceptance angle, (N,) radians each."""
@@ -174,35 +189,41 @@ class World:
         self._eye_origin_axes = tuple(self._eye_origins[..., i].T.copy() for i in range(3))
         self._eye_dir_axes = tuple(directions[..., i].transpose(1, 2, 0).copy() for i in range(3))
 
-    def step(self, motors: np.ndarray) -> None:
-        """Advance one control timestep with (N, 2) wheel commands in [-1, 1] (left, right)."""
+    def step(self, motors: np.ndarray, rows: slice = ALL) -> None:
+        """Advance the robots ``rows`` one control timestep with their (R, 2) wheel commands in
+        [-1, 1] (left, right)."""
         c = self.config
-        u = noise.uniform(self.keys, self.steps, _NOISE_CHANNELS)
+        u = noise.uniform(self.keys[rows], self._clock[rows], _NOISE_CHANNELS)
         command = np.clip(motors + c.motor_noise * u[:, :2], -1.0, 1.0)
-        self._ctrl[:] = command * c.wheel_speed_max
+        self._ctrl[rows] = command * c.wheel_speed_max
         push = u[:, 2:] * self._push_scale
-        self._xfrc[:, self._robot, 0] = push[:, 0]
-        self._xfrc[:, self._robot, 1] = push[:, 1]
-        self._xfrc[:, self._robot, 5] = push[:, 2]
-        self.batch.step(nstep=c.substeps)
-        self.steps += 1
-        diverged = (self.batch.warning[:, _DIVERGENCE_WARNINGS, 1] > 0).any(axis=1)
+        self._xfrc[rows, self._robot, 0] = push[:, 0]
+        self._xfrc[rows, self._robot, 1] = push[:, 1]
+        self._xfrc[rows, self._robot, 5] = push[:, 2]
+        start, stop, _ = rows.indices(self.n)
+        ids = None if (start, stop) == (0, self.n) else np.arange(start, stop, dtype=np.int32)
+        with self._calls:
+            self.batch.step(ids, nstep=c.substeps)
+        self._clock[rows] += 1
+        diverged = (self.batch.warning[rows, _DIVERGENCE_WARNINGS, 1] > 0).any(axis=1)
         if diverged.any():
-            raise WorldDiverged(np.flatnonzero(diverged), self.steps)
+            raise WorldDiverged(np.flatnonzero(diverged) + start, int(self._clock[rows].max()))
 
     def stop(self) -> None:
         """Zero every wheel command and push at once."""
         self._ctrl[:] = 0.0
         self._xfrc[:] = 0.0
 
-    def poses(self) -> np.ndarray:
-        """(N, 3) x, y (arena units, centre at the origin) and heading (radians, in (-pi, pi])."""
-        q = self._qpos[:, self._root_q : self._root_q + 7]
+    def poses(self, rows: slice = ALL) -> np.ndarray:
+        """(R, 3) x, y (arena units, centre at the origin) and heading (radians, in (-pi, pi])
+        of the robots ``rows``."""
+        q = self._qpos[rows, self._root_q : self._root_q + 7]
         return np.column_stack([q[:, :2] / self.config.scale, quat_to_yaw(q[:, 3:7])])
 
-    def tactile(self) -> np.ndarray:
-        """(N, 6) uint8: 1 where a touch sensor feels contact (FB, BB, FRW, BRW, BLW, FLW)."""
-        return (self._sensordata[:, self._tactile_adr] > 0).astype(np.uint8)
+    def tactile(self, rows: slice = ALL) -> np.ndarray:
+        """(R, 6) uint8 of the robots ``rows``: 1 where a touch sensor feels contact (FB, BB,
+        FRW, BRW, BLW, FLW)."""
+        return (self._sensordata[rows, self._tactile_adr] > 0).astype(np.uint8)
 
     def eye_rays(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World-frame sample rays, metres: origins (R, 2, 3) and directions (R, 2, 16, 3) of
@@ -216,23 +237,25 @@ class World:
         directions = (eye_dirs @ rot_t).reshape(len(q), 2, eyes.SAMPLES, 3)
         return origins, directions
 
-    def photo(self) -> np.ndarray:
-        """(N, 2) left and right photoreceptor values, each one of the 17 levels k/16.
+    def photo(self, rows: slice = ALL) -> np.ndarray:
+        """(R, 2) left and right photoreceptor values of the robots ``rows``, each one of the 17
+        levels k/16.
 
         Exactly what ``Batch.ray`` gives for the eye rays (``eye_rays``): the arena's geometry
         decides every sample it can (``sagabot.model.sight``), and the rays of the robots with
         a sample too close to call are cast."""
-        q = self._qpos[:, self._root_q : self._root_q + 7]
+        q = self._qpos[rows, self._root_q : self._root_q + 7]
         rot = _rotation(q[:, 3:7])
-        eo, ed = self._eye_origin_axes, self._eye_dir_axes
+        eo = [axis[:, rows] for axis in self._eye_origin_axes]
+        ed = [axis[:, :, rows] for axis in self._eye_dir_axes]
         origins = tuple(
             r[0] * eo[0] + r[1] * eo[1] + r[2] * eo[2] + q[:, i] for i, r in enumerate(rot)
         )
         directions = tuple(r[0] * ed[0] + r[1] * ed[1] + r[2] * ed[2] for r in rot)
-        white, unsure = self.sight.see(origins, directions)
+        white, unsure = self.sight.see(origins, directions, rows)
         if unsure.any():
             cast = np.flatnonzero(unsure)
-            white[:, :, cast] = self.cast_sight(cast).transpose(1, 2, 0)
+            white[:, :, cast] = self.cast_sight(cast + rows.indices(self.n)[0]).transpose(1, 2, 0)
         return np.ascontiguousarray(white.sum(axis=1).T) / eyes.SAMPLES
 
     def cast_sight(self, rows: np.ndarray | None = None) -> np.ndarray:
@@ -240,13 +263,14 @@ class World:
         casting its ray (``Batch.ray``): the reference that ``photo`` reproduces."""
         origins, directions = self.eye_rays(rows)
         n = len(origins)
-        _, geomid = self.batch.ray(
-            np.repeat(origins, eyes.SAMPLES, axis=1),
-            directions.reshape(n, 2 * eyes.SAMPLES, 3),
-            geomgroup=self._geomgroup,
-            ids=rows,
-        )
+        with self._calls:
+            _, geomid = self.batch.ray(
+                np.repeat(origins, eyes.SAMPLES, axis=1),
+                directions.reshape(n, 2 * eyes.SAMPLES, 3),
+                geomgroup=self._geomgroup,
+                ids=rows,
+            )
         return self._white[geomid].reshape(n, 2, eyes.SAMPLES)
 
 
-__all__ = ["World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]
+__all__ = ["ALL", "World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]

@@ -34,6 +34,23 @@ def test_identical_for_any_thread_count():
     np.testing.assert_array_equal(one, two)
 
 
+def test_robots_stepped_in_parts_move_as_they_do_stepped_together():
+    seeds, poses, heights, motors = scenario(64)
+    together = trajectories(64, 2, seeds, poses, heights, motors)
+    with SimBackend(64, nthread=2) as robots:
+        robots.set_eyes(np.full(64, 0.5), np.full(64, 0.8))
+        robots.reset(poses, wall_heights=heights, seeds=seeds)
+        parts = [(robots.part(a, b), slice(a, b)) for a, b in ((0, 20), (20, 21), (21, 64))]
+        out = []
+        for command in motors:
+            for part, rows in parts:
+                part.drive(command[rows])
+                part.step()
+            sensors = robots.read()
+            out.append(np.concatenate([robots.pose(), sensors.photo, sensors.tactile], axis=1))
+    np.testing.assert_array_equal(np.stack(out), together)
+
+
 def test_robot_of_a_batch_moves_as_it_does_alone():
     seeds, poses, heights, motors = scenario(64)
     rng = np.random.default_rng(9)

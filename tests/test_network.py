@@ -128,6 +128,32 @@ def test_a_network_behaves_the_same_in_any_batch():
         np.testing.assert_array_equal(joint[:, k : k + 1], own)
 
 
+def test_a_part_of_a_batch_steps_as_it_does_in_the_batch():
+    rng = np.random.default_rng(3)
+    nets = []
+    for hidden in (2, 0, 5, 1, 3, 0, 4):
+        units = FIRST_HIDDEN + hidden
+        count = int(rng.integers(5, 30))
+        links = np.column_stack(
+            [
+                rng.integers(0, units, count),
+                rng.integers(0, units, count),
+                rng.integers(0, 2, count),
+            ]
+        )
+        nets.append(Network(hidden, links))
+    whole = NetworkBatch(nets, np.arange(7, dtype=np.uint64) + 40)
+    parts = [whole.part(0, 2), whole.part(2, 3), whole.part(3, 7)]
+    for x in rng.uniform(0, 1, (25, 7, 8)):
+        joint = whole.step(x[:, :6], x[:, 6:])
+        own = [
+            part.step(x[a:b, :6], x[a:b, 6:])
+            for part, (a, b) in zip(parts, [(0, 2), (2, 3), (3, 7)], strict=True)
+        ]
+        np.testing.assert_array_equal(np.concatenate(own), joint)
+        np.testing.assert_array_equal(np.concatenate([p.activity for p in parts]), whole.activity)
+
+
 def test_network_json_round_trips():
     net = Network(2, [(0, 13, EXCITATORY), (12, 8, INHIBITORY)])
     assert Network.from_dict(net.to_dict()) == net

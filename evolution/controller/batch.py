@@ -34,15 +34,23 @@ class Controller:
         ``activity`` is every unit's output after the last step.
       units: the number of units of every robot's network where all have the same (one
         genotype's trials): the activity's columns; 0 records no activity.
+      split: makes the controller of robots start..stop-1 on their own, where each robot's
+        commands depend only on its own sensors and past; None where they may not.
     """
 
     act: Callable[[Sensors], np.ndarray]
     eyes: tuple[np.ndarray, np.ndarray] | None = None
     networks: NetworkBatch | None = None
     units: int = 0
+    split: Callable[[int, int], Controller] | None = None
 
     def __call__(self, sensors: Sensors) -> np.ndarray:
         return self.act(sensors)
+
+    def part(self, start: int, stop: int) -> Controller | None:
+        """The controller of robots ``start``..``stop - 1`` on their own, its networks silent
+        (as after their reset), eyes left as they are; None where this one cannot be split."""
+        return None if self.split is None else self.split(start, stop)
 
     @property
     def unit_names(self) -> tuple[str, ...]:
@@ -92,26 +100,34 @@ def from_networks(
     mount = np.repeat([e.mount for e in eyes], trials).astype(np.float64)
     accept = np.repeat([e.accept for e in eyes], trials).astype(np.float64)
     batch = NetworkBatch([net for net in networks for _ in range(trials)], keys, params)
-    if silenced is None:
+    live = None
+    if silenced is not None:
+        live = ~np.repeat(np.asarray(silenced, dtype=bool), trials, axis=0)
+        if live.shape != (batch.n, N_INPUTS):
+            raise ValueError(f"silenced must have shape ({len(networks)}, {N_INPUTS})")
+    same = len(set(batch.n_units.tolist())) == 1
+    units = int(batch.n_units[0]) if same and batch.n else 0
+    return dataclasses.replace(_networked(batch, live, units), eyes=(mount, accept))
+
+
+def _networked(batch: NetworkBatch, live: np.ndarray | None, units: int) -> Controller:
+    """The controller of the batch's robots, each input unit's sensor read only where ``live``
+    (R, 8) is true (all: None), and ``units`` columns of activity."""
+    if live is None:
 
         def act(sensors: Sensors) -> np.ndarray:
             return batch.step(sensors.tactile, sensors.photo)
     else:
-        live = ~np.repeat(np.asarray(silenced, dtype=bool), trials, axis=0)
-        if live.shape != (batch.n, N_INPUTS):
-            raise ValueError(f"silenced must have shape ({len(networks)}, {N_INPUTS})")
         tactile_live, photo_live = live[:, :N_TACTILE], live[:, N_TACTILE:]
 
         def act(sensors: Sensors) -> np.ndarray:
             return batch.step(sensors.tactile * tactile_live, sensors.photo * photo_live)
 
-    same = len(set(batch.n_units.tolist())) == 1
-    return Controller(
-        act=act,
-        eyes=(mount, accept),
-        networks=batch,
-        units=int(batch.n_units[0]) if same and batch.n else 0,
-    )
+    def split(start: int, stop: int) -> Controller:
+        part = None if live is None else live[start:stop]
+        return _networked(batch.part(start, stop), part, units)
+
+    return Controller(act=act, networks=batch, units=units, split=split)
 
 
 def hand_written(n: int) -> Controller:
@@ -119,4 +135,5 @@ def hand_written(n: int) -> Controller:
     return Controller(
         act=handwritten.braitenberg,
         eyes=(np.full(n, handwritten.MOUNT), np.full(n, handwritten.ACCEPT)),
+        split=lambda _start, _stop: Controller(act=handwritten.braitenberg),
     )

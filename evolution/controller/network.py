@@ -22,6 +22,7 @@ all N, with no Python loop over networks. Noise is counter-based per robot
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Sequence
 
@@ -201,6 +202,22 @@ class NetworkBatch:
         self._real_units = np.arange(self.width)[None, :] < self.n_units[:, None]
         self._history = p.delay + 1
         self.reset()
+
+    def part(self, start: int, stop: int) -> NetworkBatch:
+        """Networks ``start``..``stop - 1`` as a batch of their own, silent (as after
+        :meth:`reset`); each steps exactly as it does in this batch."""
+        part = copy.copy(self)
+        part.n = stop - start
+        part.keys = self.keys[start:stop]
+        part.n_units = self.n_units[start:stop]
+        links = slice(start * self._links, stop * self._links)
+        shift = start * 2 * self.width
+        part._gather = self._gather[links] - shift
+        part._target = self._target[links] - shift
+        part._weight = self._weight[links]
+        part._real_units = self._real_units[start:stop]
+        part.reset()
+        return part
 
     def reset(self) -> None:
         """Silence every unit (no activity in flight) and restart the noise counter."""
