@@ -89,6 +89,10 @@ def bench_crossover(
     }
 
 
+#: Groups of the pipelined evaluation that ``bench_evaluation`` times beside the default.
+PIPELINED_GROUPS = 2
+
+
 @dataclasses.dataclass(frozen=True)
 class EvaluationBench:
     """Evaluation of one generation against the physics alone, on the same batch."""
@@ -96,18 +100,28 @@ class EvaluationBench:
     robots: int
     physics_seconds: float
     evaluation_seconds: float
+    """With the default groups (``evaluate.GROUPS``)."""
+    pipelined_seconds: float
+    """In ``pipelined_groups`` groups, pipelined."""
+    pipelined_groups: int = PIPELINED_GROUPS
 
     @property
     def ratio(self) -> float:
         """Evaluation throughput as a fraction of physics-only throughput."""
         return self.physics_seconds / self.evaluation_seconds
 
+    @property
+    def pipelined_ratio(self) -> float:
+        """The same for the pipelined evaluation."""
+        return self.physics_seconds / self.pipelined_seconds
+
 
 def bench_evaluation(
     population: int = 60, *, rounds: int = 5, seed: int = 0, steps: int = 100
 ) -> EvaluationBench:
-    """Median seconds of one generation's evaluation (sensing, networks, physics, scores) and of
-    the same batch's physics alone under random motors, rounds interleaved."""
+    """Median seconds of one generation's evaluation (sensing, networks, physics, scores), in
+    the default groups and pipelined in PIPELINED_GROUPS, and of the same batch's physics alone
+    under random motors: the three interleaved, their order rotated round by round."""
     rng = np.random.default_rng(seed)
     genotypes = [random_genotype(rng) for _ in range(population)]
     task = Task(TrialParams(steps=steps))
@@ -125,17 +139,23 @@ def bench_evaluation(
         def evaluation() -> None:
             evaluate(genotypes, draws, task=task, backend=robots)
 
+        def pipelined() -> None:
+            evaluate(genotypes, draws, task=task, backend=robots, groups=PIPELINED_GROUPS)
+
+        runs = {"physics": physics, "evaluation": evaluation, "pipelined": pipelined}
+        names = list(runs)
         evaluation()  # warm-up
-        times: dict[str, list[float]] = {"physics": [], "evaluation": []}
-        for _ in range(rounds):
-            for name, run in (("physics", physics), ("evaluation", evaluation)):
+        times: dict[str, list[float]] = {name: [] for name in runs}
+        for r in range(rounds):
+            for name in names[r % 3 :] + names[: r % 3]:  # each mode first in turn
                 start = time.perf_counter()
-                run()
+                runs[name]()
                 times[name].append(time.perf_counter() - start)
     return EvaluationBench(
         robots=n,
         physics_seconds=float(np.median(times["physics"])),
         evaluation_seconds=float(np.median(times["evaluation"])),
+        pipelined_seconds=float(np.median(times["pipelined"])),
     )
 
 

@@ -7,6 +7,7 @@ import threading
 import numpy as np
 import pytest
 
+from sagabot.evolution.bench import bench_evaluation
 from sagabot.evolution.controller.batch import evolved, from_networks, hand_written
 from sagabot.evolution.controller.genotype import decode, random_genotype
 from sagabot.evolution.controller.network import NetworkParams
@@ -180,3 +181,9 @@ def test_a_controller_or_backend_that_cannot_be_split_runs_in_one_group(generati
     assert not any(watch.background)
     with SimBackend(2, photo_mode="camera") as robots:
         assert robots.part(0, 1) is None, "the camera renders the whole batch"
+
+
+def test_the_evaluation_bench_times_physics_evaluation_and_the_pipeline():
+    result = bench_evaluation(2, rounds=1, steps=3)
+    assert result.robots == 16 and result.pipelined_groups == 2
+    assert min(result.physics_seconds, result.evaluation_seconds, result.pipelined_seconds) > 0
