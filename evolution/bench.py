@@ -19,7 +19,7 @@ from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.saga.crossover import saga_crossover, tokenize
 from sagabot.evolution.saga.lcs import lcs_table_reference
 from sagabot.evolution.task import PAPER_FITNESS, STEPS, FitnessParams, Task, TrialParams
-from sagabot.evolution.trial import run_trial
+from sagabot.evolution.trial import TraceRecorder, run_trial
 from sagabot.hal.sim import SimBackend
 from sagabot.model.params import (
     ACCEPT_RANGE,
@@ -99,10 +99,14 @@ class EvaluationBench:
 
     robots: int
     physics_seconds: float
+    """The evaluation's own motor commands replayed open loop: the same physics, bit for bit."""
     evaluation_seconds: float
     """With the default groups (``evaluate.GROUPS``)."""
     pipelined_seconds: float
     """In ``pipelined_groups`` groups, pipelined."""
+    random_seconds: float
+    """The physics under random motor commands (uniform in [-1, 1] every timestep): robots that
+    jitter rather than drive into walls, so fewer contacts to solve than in the evaluation."""
     pipelined_groups: int = PIPELINED_GROUPS
 
     @property
@@ -115,47 +119,66 @@ class EvaluationBench:
         """The same for the pipelined evaluation."""
         return self.physics_seconds / self.pipelined_seconds
 
+    @property
+    def random_ratio(self) -> float:
+        """Evaluation throughput as a fraction of the random-command physics' throughput."""
+        return self.random_seconds / self.evaluation_seconds
+
 
 def bench_evaluation(
     population: int = 60, *, rounds: int = 5, seed: int = 0, steps: int = 100
 ) -> EvaluationBench:
     """Median seconds of one generation's evaluation (sensing, networks, physics, scores), in
-    the default groups and pipelined in PIPELINED_GROUPS, and of the same batch's physics alone
-    under random motors: the three interleaved, their order rotated round by round."""
+    the default groups and pipelined in PIPELINED_GROUPS, and of the same batch's physics alone:
+    the evaluation's own motor commands (recorded in a warm-up evaluation) replayed open loop,
+    which steps exactly the evaluation's physics, and random commands. The four interleaved,
+    their order rotated round by round."""
     rng = np.random.default_rng(seed)
     genotypes = [random_genotype(rng) for _ in range(population)]
     task = Task(TrialParams(steps=steps))
     draws = task.draw(rng, population)
     n = population * task.trials.trials
-    motors = rng.uniform(-1, 1, (steps, n, 2))
+    heights = None if draws.wall_heights is None else draws.wall_heights.reshape(n)
+    random_motors = rng.uniform(-1, 1, (steps, n, 2))
     with SimBackend(n) as robots:
+        recorder = TraceRecorder(activity=False)
+        evaluate(genotypes, draws, task=task, backend=robots, observers=[recorder])  # warm-up
+        trace = recorder.trace()
 
-        def physics() -> None:
-            robots.reset(draws.poses.reshape(n, 3), seeds=draws.seeds.reshape(n))
+        def physics(motors: np.ndarray) -> np.ndarray:
+            robots.reset(
+                draws.poses.reshape(n, 3), wall_heights=heights, seeds=draws.seeds.reshape(n)
+            )
             for command in motors:
                 robots.drive(command)
                 robots.step()
+            return robots.pose()
 
-        def evaluation() -> None:
-            evaluate(genotypes, draws, task=task, backend=robots)
-
-        def pipelined() -> None:
-            evaluate(genotypes, draws, task=task, backend=robots, groups=PIPELINED_GROUPS)
-
-        runs = {"physics": physics, "evaluation": evaluation, "pipelined": pipelined}
+        if not np.array_equal(physics(trace.motors), trace.poses[-1]):
+            raise RuntimeError("replaying the evaluation's commands did not step the same physics")
+        runs = {
+            "physics": lambda: physics(trace.motors),
+            "evaluation": lambda: evaluate(genotypes, draws, task=task, backend=robots),
+            "pipelined": lambda: evaluate(
+                genotypes, draws, task=task, backend=robots, groups=PIPELINED_GROUPS
+            ),
+            "random": lambda: physics(random_motors),
+        }
         names = list(runs)
-        evaluation()  # warm-up
         times: dict[str, list[float]] = {name: [] for name in runs}
         for r in range(rounds):
-            for name in names[r % 3 :] + names[: r % 3]:  # each mode first in turn
+            k = r % len(names)
+            for name in names[k:] + names[:k]:  # each mode first in turn
                 start = time.perf_counter()
                 runs[name]()
                 times[name].append(time.perf_counter() - start)
+    median = {name: float(np.median(seconds)) for name, seconds in times.items()}
     return EvaluationBench(
         robots=n,
-        physics_seconds=float(np.median(times["physics"])),
-        evaluation_seconds=float(np.median(times["evaluation"])),
-        pipelined_seconds=float(np.median(times["pipelined"])),
+        physics_seconds=median["physics"],
+        evaluation_seconds=median["evaluation"],
+        pipelined_seconds=median["pipelined"],
+        random_seconds=median["random"],
     )
 
 

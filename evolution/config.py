@@ -14,7 +14,7 @@ import dataclasses
 import tomllib
 from pathlib import Path
 
-from sagabot.evolution.controller.genotype import INITIAL_BITS
+from sagabot.evolution.controller.genotype import INITIAL_BITS, INITIAL_JUNK
 from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.saga.generation import SagaParams
 from sagabot.evolution.task import FitnessParams, TrialParams
@@ -61,12 +61,19 @@ class RunParams:
 class GenotypeParams:
     initial_bits: int = INITIAL_BITS
     """Network chromosome length in generation 0 (*paper*: about 1000)."""
+    initial_junk: float = INITIAL_JUNK
+    """Share of generation 0's codons (other than unit markers) that are junk rather than links
+    (*ours*: 0.85, about 17 links; 0 makes every one a link, about 120)."""
 
     def __post_init__(self) -> None:
         if self.initial_bits < MIN_INITIAL_BITS:
             raise ConfigError(
                 f"must be >= {MIN_INITIAL_BITS} (12 + 2 unit markers), got {self.initial_bits}",
                 where="initial_bits",
+            )
+        if not 0.0 <= self.initial_junk < 1.0:
+            raise ConfigError(
+                f"must be a share in [0, 1), got {self.initial_junk}", where="initial_junk"
             )
 
 

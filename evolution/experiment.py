@@ -60,8 +60,11 @@ class PopulationState:
     history: list[GenerationStats]
 
 
-def _config_hash(config: ExperimentConfig) -> str:
-    text = json.dumps(config_to_dict(config), sort_keys=True)
+def _config_hash(table: dict[str, object]) -> str:
+    """The hash of a configuration as a checkpoint stores it (``config_to_dict``'s tables): of
+    the stored tables themselves, so a checkpoint written before a key was added, which reads
+    back with that key's default, still matches its own hash."""
+    text = json.dumps(table, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -72,7 +75,9 @@ def start_states(config: ExperimentConfig) -> list[PopulationState]:
     for seed in seeds:
         rng = np.random.default_rng(seed)
         genotypes = [
-            random_genotype(rng, bits=config.genotype.initial_bits)
+            random_genotype(
+                rng, bits=config.genotype.initial_bits, junk=config.genotype.initial_junk
+            )
             for _ in range(config.saga.population)
         ]
         states.append(PopulationState(0, genotypes, rng, []))
@@ -136,7 +141,7 @@ class Experiment:
                     f"version {CHECKPOINT_VERSION}"
                 )
             config = config_from_dict(data["config"])
-            if data["config_hash"] != _config_hash(config):
+            if data["config_hash"] != _config_hash(data["config"]):
                 raise RunError(f"{path} is corrupt: its configuration does not match its hash")
             states = []
             for item in data["populations"]:
@@ -167,10 +172,11 @@ class Experiment:
         return config, states
 
     def _write_checkpoint(self) -> None:
+        table = config_to_dict(self.config)
         data = {
             "version": CHECKPOINT_VERSION,
-            "config": config_to_dict(self.config),
-            "config_hash": _config_hash(self.config),
+            "config": table,
+            "config_hash": _config_hash(table),
             "populations": [
                 {
                     "generation": s.generation,

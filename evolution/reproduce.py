@@ -43,12 +43,17 @@ from sagabot.model.params import WALL_HEIGHT
 #: *paper*: eight populations in each experiment, the fixed height 15 and heights from [5, 40].
 POPULATIONS = 8
 EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
+#: ``genotype.initial_junk`` of the dense ablation: 0.55 of the 111 or so codons that are not unit
+#: markers junk leaves about 50 links.
+DENSE_JUNK = 0.55
 #: Our open choices that the README's "what mattered" names, each undone in an ablation of the
-#: fixed-height experiment (``--ablations``): the paper's unit gain of 1, and every child made by
-#: crossover.
+#: fixed-height experiment (``--ablations``): the paper's unit gain of 1, every child made by
+#: crossover, and dense generation-0 networks (about 50 links where ours have about 17: the
+#: density of the README's first, failed trials).
 ABLATIONS: dict[str, dict[str, object]] = {
     "excitatory-gain-1": {"network.excitatory_weight": 1.0},
     "crossover-rate-1": {"saga.crossover_rate": 1.0},
+    "dense-generation-0": {"genotype.initial_junk": DENSE_JUNK},
 }
 #: Fresh trials each best controller is scored on, and their seed.
 SCORE_TRIALS = 32

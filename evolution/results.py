@@ -104,7 +104,8 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
         "generations": max((r.get("generations", 0) for r in runs), default=0),
         "near_optimal": near,
         "near_optimal_ci95": share_interval(near, n),
-        "holds_up_below_15": sum(holds_up(r["generalisation"], threshold) for r in runs),
+        "holds_up_below_15": (held := sum(holds_up(r["generalisation"], threshold) for r in runs)),
+        "holds_up_below_15_ci95": share_interval(held, n),
         "reached_level_by": by,
         "reached_level_by_ci95": share_interval(by, n),
         "reached_level_at": _spread(reached),
@@ -138,6 +139,16 @@ def _differences(summary: dict[str, object]) -> list[str]:
                 f"- {name}: {s['near_optimal']} of {s['populations']} populations near-optimal, "
                 f"{side} than the paper's roughly half (95% interval {low:.0%} to {high:.0%})."
             )
+    if fixed["populations"] and not fixed["holds_up_below_15"]:
+        lines.append(
+            f"- fixed height: none of the {fixed['populations']} best controllers holds up below "
+            "15, where one of the paper's two (C2) did."
+        )
+    if varying["holds_up_below_15_ci95"][1] < PAPER_SHARE:
+        lines.append(
+            f"- varying heights: {_share(varying, 'holds_up_below_15')} best controllers hold "
+            "up below 15, where the paper found its varying-height controllers height-invariant."
+        )
     best = max(fixed["best_trial"]["max"], varying["best_trial"]["max"])
     if not 75 <= best <= 85:
         lines.append(f"- the best single trial scores {best:.1f}, outside the paper's 75-85.")

@@ -288,14 +288,19 @@ def _bench_evaluation(args: argparse.Namespace) -> int:
 
     result = bench_evaluation(**_given(args, "rounds"))
     print(f"one generation, {result.robots} robots x 100 timesteps (medians, interleaved):")
-    print(f"  physics only   {result.physics_seconds:6.2f} s")
+    print(
+        f"  physics only   {result.physics_seconds:6.2f} s  (the evaluation's own motor "
+        "commands replayed: the same physics)"
+    )
     print(f"  evaluation     {result.evaluation_seconds:6.2f} s  (sensing, networks, scores)")
     print(
         f"  pipelined      {result.pipelined_seconds:6.2f} s  (the same in "
         f"{result.pipelined_groups} groups, one stepping while the next senses and acts)"
     )
+    print(f"  random motors  {result.random_seconds:6.2f} s  (physics only, random commands)")
     print(f"  evaluation throughput / physics-only throughput = {result.ratio:.2f}")
     print(f"  pipelined throughput / physics-only throughput = {result.pipelined_ratio:.2f}")
+    print(f"  evaluation throughput / random-motor physics throughput = {result.random_ratio:.2f}")
     return 0
 
 

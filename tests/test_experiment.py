@@ -1,5 +1,6 @@
 """`sagabot evolve`: configuration checks, the run directory, checkpoints and --resume."""
 
+import hashlib
 import json
 import os
 import signal
@@ -54,6 +55,7 @@ def test_the_shipped_configs_are_the_defaults_and_the_varying_variant():
         ({"trials.wall_height": 80.0}, r"trials: wall heights must lie in \[5, 40\]"),
         ({"genotype.initial_bits": 104}, r"genotype.initial_bits: must be >= 112"),
         ({"genotype.initial_bits": 150}, "genotype.initial_bits: must lie within saga.min_bits"),
+        ({"genotype.initial_junk": 1.0}, r"genotype.initial_junk: must be a share in \[0, 1\)"),
         ({"network.veto_threshold": -0.5}, "network: NetworkParams.veto_threshold must be a"),
         ({"saga.token_bits": 0}, "saga: token_bits must be an integer >= 1"),
         ({"run.populations": 0}, "run.populations: must be >= 1, got 0"),
@@ -163,6 +165,24 @@ def test_a_run_whose_config_toml_has_the_older_layout_resumes(tmp_path):
     assert multi_line in path.read_text()
     path.write_text(path.read_text().replace(multi_line, "wall_range = [5.0, 40.0]"))
     assert Experiment(tmp_path).generation == 1
+
+
+def test_a_run_from_before_a_key_was_added_resumes_with_its_default(tmp_path):
+    """A checkpoint and config.toml written before ``genotype.initial_junk`` existed: the run
+    reads back with the default, which is what it ran with, and resumes."""
+    Experiment(tmp_path, small_config(), report=lambda line: None).run(1)
+    checkpoint = tmp_path / "checkpoint.json"
+    data = json.loads(checkpoint.read_text())
+    del data["config"]["genotype"]["initial_junk"]
+    text = json.dumps(data["config"], sort_keys=True)
+    data["config_hash"] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    checkpoint.write_text(json.dumps(data))
+    toml = tmp_path / "config.toml"
+    toml.write_text(toml.read_text().replace("initial_junk = 0.85\n", ""))
+    experiment = Experiment(tmp_path, report=lambda line: None)
+    assert experiment.config == small_config() and experiment.generation == 1
+    experiment.run(2)
+    assert experiment.generation == 2
 
 
 def run_files(directory):

@@ -58,6 +58,22 @@ def test_generation_zero_has_about_1000_bits_and_one_or_two_hidden_units():
     assert 8 < np.mean(links) < 40
 
 
+@pytest.mark.parametrize(("junk", "links"), [(0.85, 16.7), (0.55, 50.2), (0.0, 111.5)])
+def test_the_junk_share_sets_how_many_links_generation_zero_has(junk, links):
+    """Of about 111.5 codons that are not unit markers (125 less 13 or 14), 1 - junk are links."""
+    rng = np.random.default_rng(2)
+    genotypes = [random_genotype(rng, junk=junk) for _ in range(400)]
+    counts = [len(decode_network(g.network).links) for g in genotypes]
+    assert abs(np.mean(counts) - links) < 0.05 * links + 1
+    assert {decode_network(g.network).n_hidden for g in genotypes} == {1, 2}
+
+
+@pytest.mark.parametrize("junk", [-0.1, 1.0, 1.5])
+def test_a_junk_share_outside_zero_to_one_is_refused(junk):
+    with pytest.raises(ValueError, match=rf"junk must be a share in \[0, 1\), got {junk}"):
+        random_genotype(np.random.default_rng(0), junk=junk)
+
+
 def test_junk_before_the_first_marker_is_neutral():
     rng = np.random.default_rng(2)
     genotype = random_genotype(rng)

@@ -186,4 +186,30 @@ def test_a_controller_or_backend_that_cannot_be_split_runs_in_one_group(generati
 def test_the_evaluation_bench_times_physics_evaluation_and_the_pipeline():
     result = bench_evaluation(2, rounds=1, steps=3)
     assert result.robots == 16 and result.pipelined_groups == 2
-    assert min(result.physics_seconds, result.evaluation_seconds, result.pipelined_seconds) > 0
+    seconds = (
+        result.physics_seconds,
+        result.evaluation_seconds,
+        result.pipelined_seconds,
+        result.random_seconds,
+    )
+    assert min(seconds) > 0
+
+
+def test_replaying_a_trials_motor_commands_steps_the_same_physics():
+    """What the evaluation bench's physics-only rounds rest on: the physics does not depend on
+    the sensing, so the trial's recorded commands, replayed open loop from the same reset,
+    give the trial's poses bit for bit."""
+    task = Task(TrialParams(steps=12, trials=2))
+    rng = np.random.default_rng(4)
+    genotypes = [random_genotype(rng) for _ in range(3)]
+    draws = task.draw(rng, 3)
+    with SimBackend(6) as robots:
+        recorder = TraceRecorder(activity=False)
+        evaluate(genotypes, draws, task=task, backend=robots, observers=[recorder])
+        trace = recorder.trace()
+        assert np.abs(trace.motors).max() > 0, "the networks drive"
+        robots.reset(draws.poses.reshape(6, 3), seeds=draws.seeds.reshape(6))
+        for t, command in enumerate(trace.motors):
+            robots.drive(command)
+            robots.step()
+            np.testing.assert_array_equal(robots.pose(), trace.poses[t + 1])

@@ -41,7 +41,8 @@ OFFSET_SPAN = 16
 KIND_BITS = 2
 #: Generation 0: about 1000 network bits, one or two hidden units, and this share of the codons
 #: junk rather than links: about 17 links in all. Denser random networks veto and saturate their
-#: outputs, and evolution found nothing to select among them (see the README).
+#: outputs, and evolution found nothing to select among them (see the README; the share is the
+#: configuration's ``genotype.initial_junk``, and ``sagabot reproduce --ablations`` undoes it).
 INITIAL_BITS = 1000
 INITIAL_HIDDEN = (1, 2)
 INITIAL_JUNK = 0.85
@@ -149,15 +150,20 @@ def decode(genotype: Genotype) -> tuple[Eyes, Network]:
     return decode_eyes(genotype.eyes), decode_network(genotype.network)
 
 
-def random_genotype(rng: np.random.Generator, *, bits: int = INITIAL_BITS) -> Genotype:
+def random_genotype(
+    rng: np.random.Generator, *, bits: int = INITIAL_BITS, junk: float = INITIAL_JUNK
+) -> Genotype:
     """A generation-0 genotype: random eyes, and a network chromosome of about ``bits`` bits
-    whose network is well formed with one or two hidden units."""
+    whose network is well formed with one or two hidden units; each codon other than the unit
+    markers is junk with probability ``junk``, else a random link."""
+    if not 0.0 <= junk < 1.0:
+        raise ValueError(f"junk must be a share in [0, 1), got {junk}")
     n_codons = max(1, math.ceil(bits / CODON_BITS))
     n_units = FIRST_HIDDEN + int(rng.integers(INITIAL_HIDDEN[0], INITIAL_HIDDEN[1] + 1))
     if n_codons < n_units:
         raise ValueError(f"bits must be at least {n_units * CODON_BITS}, got {bits}")
     body = np.where(
-        rng.random(n_codons) < INITIAL_JUNK,
+        rng.random(n_codons) < junk,
         rng.integers(JUNK_MIN, MARKER_MIN, n_codons),
         rng.integers(0, JUNK_MIN, n_codons),
     )
