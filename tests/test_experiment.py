@@ -179,9 +179,10 @@ def test_a_run_from_before_a_key_was_added_resumes_with_its_default(tmp_path):
     checkpoint.write_text(json.dumps(data))
     toml = tmp_path / "config.toml"
     toml.write_text(toml.read_text().replace("initial_junk = 0.85\n", ""))
+    assert "initial_junk" not in toml.read_text()
     experiment = Experiment(tmp_path, report=lambda line: None)
     assert experiment.config == small_config() and experiment.generation == 1
-    experiment.run(2)
+    experiment.run(1)
     assert experiment.generation == 2
 
 

@@ -66,3 +66,27 @@ def test_results_say_where_ours_differs_and_what_an_ablation_changed():
         f"{FITNESS_LEVEL:g} by generation 60, against 8 of 8 (68% to 100%)"
     ) in text
     assert "| none (ours) | defaults | 100 | 8 of 8 (68% to 100%) | 34 (30 to 37) |" in text
+
+
+def test_results_say_when_generalisation_differs_from_the_paper():
+    """The paper: one of two fixed-height controllers (C2) held up below 15, and the
+    varying-height ones were height-invariant."""
+
+    def dropping(name):  # fine at 15 and above, lost below it
+        run = scored_run(name, 70.0, 40)
+        run["generalisation"][:2] = [{"wall_height": h, "worst": 0, "mean": 5} for h in (5, 10)]
+        return run
+
+    scored = {
+        "fixed": [dropping(f"p{k}") for k in range(8)],
+        "varying": [scored_run("p0", 70.0, 40)] + [dropping(f"p{k}") for k in range(1, 8)],
+    }
+    summary = summarise(scored, oracle=80.0)
+    assert summary["fixed"]["holds_up_below_15"] == 0
+    assert summary["varying"]["holds_up_below_15"] == 1
+    text = markdown(summary, scored, 32, {})
+    assert "- fixed height: none of the 8 best controllers holds up below 15" in text
+    assert "- varying heights: 1 of 8 (2% to 47%) best controllers hold up below 15" in text
+    scored["varying"] = [scored_run(f"p{k}", 70.0, 40) for k in range(8)]
+    text = markdown(summarise(scored, oracle=80.0), scored, 32, {})
+    assert "best controllers hold up below 15" not in text
