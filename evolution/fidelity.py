@@ -7,8 +7,10 @@ integrator, a tight solver), then under each candidate setting of the physics. E
 scored against the reference trial for trial: how far its robots end up from the reference's
 (mean and largest distance over the trial), how far its E is from the reference's, and how
 often its touch sensors agree; and it is timed on the physics alone, the same commands driven
-open loop through every setting's world, rounds interleaved so that all settings see the same
-machine load.
+open loop through every setting's world, rounds interleaved (their order rotated round by round)
+so that all settings see the same machine load. A setting's cost is the median over rounds of
+its time against the default's in the same round; it counts as cheaper only if it was cheaper
+in every round, so that a burst of load on a busy machine cannot pick a setting.
 
 The trials are closed loop, so a setting's robots drift from the reference's wherever a sensor
 reads differently; a setting "holds" when it is no further from the reference than today's
@@ -67,6 +69,14 @@ CANDIDATES: dict[str, dict[str, object]] = {
         "disabled": UNNEEDED,
     },
 }
+#: What a setting is measured on against the reference (``SettingResult``'s fields).
+MEASURES = (
+    "mean_distance",
+    "max_distance",
+    "mean_score_change",
+    "touch_agreement",
+    "touch_overlap",
+)
 STARTS = 64
 SEED = 1993
 ROUNDS = 5
@@ -82,6 +92,12 @@ class SettingResult:
     overrides: dict[str, object]
     microseconds: float
     """Median physics cost per robot control timestep."""
+    cost: float
+    """Median over rounds of its physics time against the default's in the same round."""
+    cheaper_rounds: int
+    """Rounds in which its physics took less time than the default's."""
+    rounds: int
+    """Rounds timed."""
     mean_distance: float
     """Mean over trials and timesteps of the distance (arena units) from the reference's pose."""
     max_distance: float
@@ -181,9 +197,10 @@ def physics_cost(
     draws: TrialDraws,
     motors: np.ndarray,
     rounds: int = ROUNDS,
-) -> dict[str, float]:
-    """Median microseconds of physics per robot control timestep of each world, driving the
-    same (T, N, 2) commands open loop from the draws' starts; rounds interleaved."""
+) -> dict[str, list[float]]:
+    """Microseconds of physics per robot control timestep of each world in each round (NaN
+    where it became unstable), driving the same (T, N, 2) commands open loop from the draws'
+    starts; rounds interleaved, their order rotated round by round."""
     steps, n = motors.shape[:2]
     # The commands are controller after controller, each over every start.
     copies = n // draws.seeds.size
@@ -191,9 +208,12 @@ def physics_cost(
     seeds = np.tile(draws.seeds.reshape(-1), copies)
     times: dict[str, list[float]] = {name: [] for name in worlds}
     backends = {name: SimBackend(n, config=world) for name, world in worlds.items()}
+    names = list(backends)
     try:
-        for _ in range(rounds):
-            for name, robots in backends.items():
+        for r in range(rounds):
+            k = r % len(names)
+            for name in names[k:] + names[:k]:
+                robots = backends[name]
                 robots.reset(poses, seeds=seeds)
                 start = time.perf_counter()
                 try:
@@ -207,7 +227,7 @@ def physics_cost(
     finally:
         for robots in backends.values():
             robots.close()
-    return {name: float(np.median(t)) / (steps * n) * 1e6 for name, t in times.items()}
+    return {name: [t / (steps * n) * 1e6 for t in seconds] for name, seconds in times.items()}
 
 
 def bench_fidelity(
@@ -247,26 +267,33 @@ def bench_fidelity(
     # Every controller's reference commands, driven open loop through every world.
     motors = np.concatenate([reference[c].motors for c in controllers], axis=1)
     worlds = {name: setting(overrides) for name, overrides in candidates.items()}
-    costs = physics_cost(worlds, draws, motors, rounds)
+    times = physics_cost(worlds, draws, motors, rounds)
     # The reference is dear: timed once.
-    costs |= physics_cost({"reference": fine}, draws, motors, 1)
+    reference_time = float(
+        np.median(physics_cost({"reference": fine}, draws, motors, 1)["reference"])
+    )
+    default_times = np.array(times[next(n for n, o in candidates.items() if not o)])
     results = []
     for name, overrides in candidates.items():
+        ratios = np.array(times[name]) / default_times
+        timing = {
+            "microseconds": float(np.median(times[name])),
+            "cost": float(np.median(ratios)),
+            "cheaper_rounds": int(np.sum(ratios < 1)),
+            "rounds": rounds,
+        }
         if name in failed:
             nan = float("nan")
+            unmeasured = dict.fromkeys(MEASURES, nan)
             results.append(
-                SettingResult(
-                    name, dict(overrides), costs[name], nan, nan, nan, nan, nan, {}, failed[name]
-                )
+                SettingResult(name, dict(overrides), **timing, **unmeasured, failed=failed[name])
             )
             continue
         pooled = _pooled(measured[name])
         results.append(
-            SettingResult(
-                name, dict(overrides), costs[name], per_controller=measured[name], **pooled
-            )
+            SettingResult(name, dict(overrides), **timing, **pooled, per_controller=measured[name])
         )
-    return {"microseconds": costs["reference"]}, results
+    return {"microseconds": reference_time}, results
 
 
 def holds(result: SettingResult, default: SettingResult) -> bool:
@@ -282,11 +309,17 @@ def holds(result: SettingResult, default: SettingResult) -> bool:
     )
 
 
+def cheaper(result: SettingResult) -> bool:
+    """Whether a setting's physics was cheaper than the default's in every round timed."""
+    return result.rounds > 0 and result.cheaper_rounds == result.rounds
+
+
 def cheapest_holding(results: list[SettingResult]) -> SettingResult:
-    """The cheapest setting that holds against the default (the default itself if none)."""
+    """Of the settings that hold against the default and were cheaper than it in every round,
+    the one of least cost; the default itself if none."""
     default = next(r for r in results if not r.overrides)
-    holding = [r for r in results if holds(r, default)]
-    return min(holding, key=lambda r: r.microseconds)
+    holding = [r for r in results if r is not default and holds(r, default) and cheaper(r)]
+    return min(holding, key=lambda r: r.cost, default=default)
 
 
 def format_table(reference: Mapping[str, float], results: list[SettingResult]) -> list[str]:
@@ -294,27 +327,35 @@ def format_table(reference: Mapping[str, float], results: list[SettingResult]) -
     after it."""
     default = next(r for r in results if not r.overrides)
     lines = [
-        "| setting | µs per step | cost | mean distance | max distance | mean abs ΔE "
-        "| touch agreement | touch overlap | holds |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| setting | µs per step | cost | cheaper in | mean distance | max distance "
+        "| mean abs ΔE | touch agreement | touch overlap | holds |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for r in results:
-        cost = r.microseconds / default.microseconds
+        timing = f"{r.microseconds:.1f} | {r.cost:.2f} | {r.cheaper_rounds} of {r.rounds}"
+        if r is default:
+            timing = f"{r.microseconds:.1f} | 1.00 | -"
         if r.failed:
-            lines.append(f"| {r.name} | {r.microseconds:.1f} | {cost:.2f} | unstable: {r.failed} |")
+            lines.append(f"| {r.name} | {timing} | unstable: {r.failed} |")
             continue
         mark = "default" if r is default else ("yes" if holds(r, default) else "no")
         lines.append(
-            f"| {r.name} | {r.microseconds:.1f} | {cost:.2f} | {r.mean_distance:.3f} "
+            f"| {r.name} | {timing} | {r.mean_distance:.3f} "
             f"| {r.max_distance:.2f} | {r.mean_score_change:.3f} | {r.touch_agreement:.4f} "
             f"| {r.touch_overlap:.3f} | {mark} |"
         )
     best = cheapest_holding(results)
-    ratio = default.microseconds / best.microseconds
+    if best is default:
+        verdict = "default (no setting that holds was cheaper in every round)"
+    else:
+        verdict = (
+            f"{best.name} ({best.cost:.2f} of the default's cost, cheaper in "
+            f"{best.cheaper_rounds} of {best.rounds} rounds)"
+        )
     lines += [
         "",
         f"reference: {reference['microseconds']:.0f} µs per robot control timestep "
         f"({reference['microseconds'] / default.microseconds:.0f} x the default)",
-        f"cheapest that holds: {best.name} ({ratio:.2f} x cheaper than the default)",
+        f"cheapest that holds: {verdict}",
     ]
     return lines

@@ -73,7 +73,8 @@ def test_bad_physics_options_are_named(field, value):
         WorldParams(**{field: value})
 
 
-def result(name, microseconds, distance, overrides=None, **measures):
+def result(name, microseconds, distance, overrides=None, cheaper_rounds=5, **measures):
+    """A setting's result, its cost against a default of 100 µs, timed in 5 rounds."""
     values = {
         "mean_distance": distance,
         "max_distance": 2.0,
@@ -81,12 +82,14 @@ def result(name, microseconds, distance, overrides=None, **measures):
         "touch_agreement": 0.99,
         "touch_overlap": 0.8,
     } | measures
-    return SettingResult(name, {"x": 1} if overrides is None else overrides, microseconds, **values)
+    timing = {"cost": microseconds / 100.0, "cheaper_rounds": cheaper_rounds, "rounds": 5}
+    overrides = {"x": 1} if overrides is None else overrides
+    return SettingResult(name, overrides, microseconds, **timing, **values)
 
 
 def test_the_cheapest_setting_no_further_from_the_reference_on_every_measure_is_picked():
-    default = result("default", 100.0, 0.2, overrides={})
-    closer_dearer = result("fine", 200.0, 0.1)
+    default = result("default", 100.0, 0.2, overrides={}, cheaper_rounds=0)
+    closer_dearer = result("fine", 200.0, 0.1, cheaper_rounds=0)
     cheap_but_worse_touch = result("cheap", 40.0, 0.1, touch_overlap=0.7)
     cheaper_holding = result("better", 60.0, 0.2)
     results = [default, closer_dearer, cheap_but_worse_touch, cheaper_holding]
@@ -95,6 +98,25 @@ def test_the_cheapest_setting_no_further_from_the_reference_on_every_measure_is_
     assert cheapest_holding([default, cheap_but_worse_touch]) is default
     unstable = dataclasses.replace(cheaper_holding, failed="unstable")
     assert cheapest_holding([default, unstable]) is default
+
+
+def test_a_setting_cheaper_in_only_some_rounds_is_not_picked():
+    """On a busy machine a setting that costs the same as the default can come out a little
+    cheaper by its median: it must have been cheaper in every round to be picked."""
+    default = result("default", 100.0, 0.2, overrides={}, cheaper_rounds=0)
+    same_physics = result("flags off", 85.0, 0.2, cheaper_rounds=4)
+    assert holds(same_physics, default)
+    assert cheapest_holding([default, same_physics]) is default
+    table = format_table({"microseconds": 1800.0}, [default, same_physics])
+    assert "| flags off | 85.0 | 0.85 | 4 of 5 |" in table[3]
+    assert table[-1] == (
+        "cheapest that holds: default (no setting that holds was cheaper in every round)"
+    )
+    truly = dataclasses.replace(same_physics, cheaper_rounds=5)
+    assert cheapest_holding([default, truly]) is truly
+    assert format_table({"microseconds": 1800.0}, [default, truly])[-1] == (
+        "cheapest that holds: flags off (0.85 of the default's cost, cheaper in 5 of 5 rounds)"
+    )
 
 
 def test_finer_substeps_come_closer_to_the_reference():
@@ -109,7 +131,8 @@ def test_finer_substeps_come_closer_to_the_reference():
         assert 0 < r.touch_agreement <= 1 and 0 <= r.touch_overlap <= 1
         assert np.isfinite(r.mean_score_change) and not r.failed
     table = format_table(cost, results)
-    assert table[2].startswith("| default |") and "| default |" in table[2]
+    assert table[2].startswith("| default |") and "| 1.00 | - |" in table[2]
+    assert default.cost == 1.0 and default.cheaper_rounds == 0 and default.rounds == 1
     assert table[-1].startswith("cheapest that holds: ")
 
 
