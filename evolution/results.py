@@ -99,12 +99,13 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
     near = sum(r["mean"] >= threshold for r in runs)
     reached = [r["reached_level_at"] for r in runs if r.get("reached_level_at") is not None]
     by = sum(g <= REACHED_BY for g in reached)
+    held = sum(holds_up(r["generalisation"], threshold) for r in runs)
     return {
         "populations": n,
         "generations": max((r.get("generations", 0) for r in runs), default=0),
         "near_optimal": near,
         "near_optimal_ci95": share_interval(near, n),
-        "holds_up_below_15": (held := sum(holds_up(r["generalisation"], threshold) for r in runs)),
+        "holds_up_below_15": held,
         "holds_up_below_15_ci95": share_interval(held, n),
         "reached_level_by": by,
         "reached_level_by_ci95": share_interval(by, n),
