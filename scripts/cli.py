@@ -701,7 +701,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--ablations",
         action="store_true",
         help="also the fixed-height experiment with each of our open choices undone (gain 1, "
-        "crossover rate 1), the same seeds",
+        "crossover rate 1, dense generation-0 networks), the same seeds",
     )
     repro.add_argument("--ablation-generations", type=_positive_int, help="default: --generations")
     repro.add_argument("--ablation-populations", type=_positive_int, help="default: --populations")
