@@ -63,7 +63,7 @@ class GenotypeParams:
     """Network chromosome length in generation 0 (*paper*: about 1000)."""
     initial_junk: float = INITIAL_JUNK
     """Share of generation 0's codons (other than unit markers) that are junk rather than links
-    (*ours*: 0.85, about 17 links; 0 makes every one a link, about 120)."""
+    (*ours*: 0.85, about 17 links; 0 makes every one a link, about 111)."""
 
     def __post_init__(self) -> None:
         if self.initial_bits < MIN_INITIAL_BITS:
