@@ -19,7 +19,7 @@ from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.saga.crossover import saga_crossover, tokenize
 from sagabot.evolution.saga.lcs import lcs_table_reference
 from sagabot.evolution.task import PAPER_FITNESS, STEPS, FitnessParams, Task, TrialParams
-from sagabot.evolution.trial import TraceRecorder, run_trial
+from sagabot.evolution.trial import TraceRecorder, drive_open_loop, run_trial
 from sagabot.hal.sim import SimBackend
 from sagabot.model.params import (
     ACCEPT_RANGE,
@@ -149,9 +149,7 @@ def bench_evaluation(
             robots.reset(
                 draws.poses.reshape(n, 3), wall_heights=heights, seeds=draws.seeds.reshape(n)
             )
-            for command in motors:
-                robots.drive(command)
-                robots.step()
+            drive_open_loop(robots, motors)
             return robots.pose()
 
         if not np.array_equal(physics(trace.motors), trace.poses[-1]):
@@ -231,9 +229,7 @@ def bench_world(
             motors = rng.uniform(-1, 1, (round_steps, n, 2))
 
             def physics(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
-                for command in motors:
-                    robots.drive(command)
-                    robots.step()
+                drive_open_loop(robots, motors)
 
             def sensing(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
                 for command in motors:

@@ -30,7 +30,7 @@ from sagabot.evolution.controller.batch import Controller, evolved, from_network
 from sagabot.evolution.controller.genotype import random_genotype
 from sagabot.evolution.source import load_controller
 from sagabot.evolution.task import Task, TrialDraws, TrialParams
-from sagabot.evolution.trial import TrialTrace, run_trial
+from sagabot.evolution.trial import TrialTrace, drive_open_loop, run_trial
 from sagabot.hal.api import HalFault
 from sagabot.hal.sim import SimBackend
 from sagabot.model.params import WALL_HEIGHT, WorldParams
@@ -217,9 +217,7 @@ def physics_cost(
                 robots.reset(poses, seeds=seeds)
                 start = time.perf_counter()
                 try:
-                    for command in motors:
-                        robots.drive(command)
-                        robots.step()
+                    drive_open_loop(robots, motors)
                 except HalFault:
                     times[name].append(float("nan"))
                     continue

@@ -290,6 +290,14 @@ class EachStep(Observer):
         self._call(step)
 
 
+def drive_open_loop(backend: Backend, commands: np.ndarray) -> None:
+    """Drive and step the backend's robots through (T, N, 2) motor commands, reading nothing:
+    the physics of a trial that gave those commands, which does not depend on the sensing."""
+    for command in commands:
+        backend.drive(command)
+        backend.step()
+
+
 def run_trial(
     backend: Backend,
     controller: Controller,
