@@ -2,12 +2,14 @@
 # Each creates .venv when missing, installs the project into it, and makes sure the Debian
 # packages it needs are there: the GL libraries for headless rendering, Graphviz for network
 # diagrams, Chromium and its driver for the report test, Xvfb and Tk for the test of the Gymnasium
-# environment's window, and python3-venv where Python has no ensurepip (installing them when run
-# as root, naming them otherwise).
+# environment's window, socat and a C compiler for the firmware tests (GRBL 1.1h built as
+# grbl-sim from ../shared/peers), and python3-venv where Python has no ensurepip (installing them
+# when run as root, naming them otherwise).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz chromium chromium-driver xvfb python3-tk
+SYSTEM_PACKAGES := libegl1 libgl1-mesa-dri libopengl0 graphviz chromium chromium-driver xvfb python3-tk \
+	socat build-essential
 export MUJOCO_GL ?= egl
 
 .PHONY: demo test test-busy bench setup system

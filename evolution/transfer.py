@@ -41,17 +41,6 @@ from sagabot.hal.sim import SimBackend
 log = logging.getLogger(__name__)
 
 TRANSFER_STEPS = 100
-#: What a hardware backend counts and the summary reports: control timesteps that ran late,
-#: watchdog stops, steps whose jogs the device refused, status polls near a timestep's end and
-#: those that found the head stopped, and how far the measured pose lagged the commanded one.
-HARDWARE_COUNTS = (
-    "overruns",
-    "watchdog_trips",
-    "refused_jogs",
-    "lead_polls",
-    "dry_polls",
-    "pose_lag",
-)
 
 
 @contextlib.contextmanager
@@ -203,6 +192,7 @@ def transfer(
         reason = "interrupted (Ctrl-C)" if isinstance(error, KeyboardInterrupt) else str(error)
         partial = recorder.trace()
         summary.update(steps_done=partial.steps, error=f"{type(error).__name__}: {reason}")
+        summary.update(_hardware(backend))
         if partial.steps:
             summary["score"] = float(partial.score[0])
         trajectory = partial.trajectory() if partial.steps else start[None]
@@ -216,9 +206,7 @@ def transfer(
         raise
     trajectories = {label: made.trace.trajectory()}
     summary.update(steps_done=made.trace.steps, score=made.score)
-    for key in HARDWARE_COUNTS:
-        if hasattr(backend, key):
-            summary[key] = getattr(backend, key)
+    summary.update(_hardware(backend))
     sim_score = distance = sim_path = None
     if compare:
         with SimBackend(1) as sim:
@@ -260,6 +248,14 @@ def transfer(
         summary=path,
         details=summary,
     )
+
+
+def _hardware(backend: Backend) -> dict[str, object]:
+    """What a hardware backend counts (its ``stats``: late timesteps, watchdog stops and their
+    times, skipped reports, refused jogs, the pose lag), as plain data; nothing for the
+    simulator."""
+    stats = getattr(backend, "stats", None)
+    return stats.to_dict() if hasattr(stats, "to_dict") else {}
 
 
 def _json(data: dict[str, object]) -> str:

@@ -428,23 +428,7 @@ def _transfer(args: argparse.Namespace) -> int:
         )
     print(f"E = {made.score:.2f} over {made.steps} steps on {args.backend}")
     if args.backend == "gantry":
-        stats = made.details
-        late, trips = stats["overruns"], stats["watchdog_trips"]
-        print(f"control timesteps that ran late: {late}; watchdog stops during the run: {trips}")
-        lag = stats.get("pose_lag")
-        if lag:
-            print(
-                f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
-                f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
-                f"{stats['dry_polls']} of {stats['lead_polls']} polls"
-            )
-        if late or trips:
-            print(
-                "warning: the gantry did not keep the control rate (late timesteps or watchdog "
-                "stops): the link, the camera or the machine is too slow, and this run is not a "
-                "fair comparison with the simulator",
-                file=sys.stderr,
-            )
+        _print_gantry_figures(made.details)
     if made.sim_score is not None:
         print(f"E = {made.sim_score:.2f} in the simulator from the same start")
         d = made.distance
@@ -458,6 +442,43 @@ def _transfer(args: argparse.Namespace) -> int:
     print(f"trajectory: {made.plot}")
     print(f"summary:    {made.summary}")
     return 0
+
+
+def _print_gantry_figures(stats: dict) -> None:
+    """What the gantry counted during a transfer: late timesteps, watchdog stops and their
+    times, skipped reports, the pose lag."""
+    late, trips = stats["overruns"], stats["watchdog_trips"]
+    print(f"control timesteps that ran late: {late}; watchdog stops during the run: {trips}")
+    stops = stats["stops"]
+    if stops["count"]:
+        times = ", ".join(
+            f"{what} median {stops[key]['median']:.3f} s (max {stops[key]['max']:.3f})"
+            for key, what in (("cancel_after", "cancel"), ("rest_after", "at rest"))
+            if key in stops
+        )
+        print(
+            f"stops: {stops['count']}, counted from the last line sent: {times or 'no times'}; "
+            f"lines that ran after a cancel: {stops['lines_after_cancel']}"
+        )
+    print(
+        f"status reports skipped (unreadable): {stats['skipped_reports']}; other lines "
+        f"skipped: {stats['skipped_lines']}; answers lost to them: {stats['lost_answers']}; "
+        f"woken by a cycle start: {stats['deaf_recoveries']}"
+    )
+    lag = stats.get("pose_lag")
+    if lag:
+        print(
+            f"pose lag (measured behind commanded): mean {lag['mean']:.2f}, max "
+            f"{lag['max']:.2f} arena units; head stopped before a timestep's end in "
+            f"{stats['dry_polls']} of {stats['lead_polls']} polls"
+        )
+    if late or trips:
+        print(
+            "warning: the gantry did not keep the control rate (late timesteps or watchdog "
+            "stops): the link, the camera or the machine is too slow, and this run is not a "
+            "fair comparison with the simulator",
+            file=sys.stderr,
+        )
 
 
 def _interrupt(*_: object) -> None:

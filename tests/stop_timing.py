@@ -1,77 +1,89 @@
-"""The watchdog's promise, measured on the emulated gantry: after the last step() of a run at
-full speed, when the jog cancel reaches the device and when the head is at rest, each counted
-from the end of the last step's sends (where the watchdog's clock starts) and from the return of
-the last step(). Medians and ranges over ``--trials`` stops, for the default machine and for one
-whose X and Y are a third of the speed the controller asks (queued motion builds up).
+"""The watchdog's stop, measured on GRBL 1.1h itself (grbl-sim) and on the emulator set up as the
+same machine (tests/firmware/rigs.py): a run at the robot's top speed, then no step; when the
+jog cancel reached the device and when the head came to rest (its true position: grbl-sim's step
+file, the emulator's own), both counted from the last line sent (where the watchdog's clock
+starts), and how far the head went after the cancel. Medians and ranges over ``--stops`` stops.
 
-    .venv/bin/python -m tests.stop_timing --trials 10
+    .venv/bin/python -m tests.stop_timing --stops 20 [--device emulator|firmware|both]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.emulator.firmware import build, peers_folder
+from sagabot.hal.gantry.backend import GantryBackend
 from sagabot.hal.gantry.protocol import JOG_CANCEL
-from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry, wait_at_rest
+from tests.firmware.rigs import rig
 
-MACHINES = {
-    "default (6000 mm/min, 1500 mm/s^2)": MachineSettings(start=CENTRE),
-    "lagging (900 mm/min)": MachineSettings(start=CENTRE, max_rate=(900.0, 900.0, 1000.0, 36000.0)),
-}
+#: Seconds the head must stay still to count as at rest.
+STILL = 0.4
 
 
-def _stop(emulator, robot) -> tuple[float | None, float, float]:
-    """Seconds from the last step's sends to the cancel (None: none was needed), to rest; and
-    from the last step()'s return to rest."""
-    robot.reset(np.array([[-6.0, 0.0, 0.0]]))
-    robot.drive(np.ones((1, 2)))
-    for _ in range(8):
-        robot.step()
-    returned = time.monotonic()
-    sent = robot._motion_watch._since  # where the watchdog's clock started
-    assert wait_at_rest(emulator, 10.0)
-    rest = emulator.last_moving
-    cancels = [t for t, b in emulator.realtime if b == JOG_CANCEL and t > sent]
-    cancel = cancels[0] - sent if cancels else None
-    return cancel, rest - sent, rest - returned
+def _stops(r, count: int) -> list[tuple[float, float, float]]:
+    """(cancel, rest, travel) of ``count`` stops: seconds from the last line sent to the jog
+    cancel reaching the device and to the head at rest, and the mm it went after the cancel."""
+    found = []
+    with GantryBackend(
+        r.port, camera=r.camera, calibration=r.calibration, config=r.config
+    ) as robot:
+        for i in range(count):
+            robot.reset(
+                np.array([[-6.0 if i % 2 == 0 else 6.0, 0.0, 0.0 if i % 2 == 0 else np.pi]])
+            )
+            robot.drive(np.ones((1, 2)))
+            for _ in range(6):
+                robot.step()
+            sent = robot.session.last_sent
+            while time.monotonic() - (r.last_moving() or 0.0) < STILL:
+                time.sleep(0.02)
+            rest = r.last_moving()
+            cancels = [t for t, b in r.realtime() if b == JOG_CANCEL and t > sent]
+            track = r.track()
+            cancel = cancels[0] if cancels else rest
+            before = [p for p in track if p[0] <= cancel] or track[:1]
+            travel = float(np.linalg.norm(np.array(track[-1][1:3]) - np.array(before[-1][1:3])))
+            found.append((cancel - sent, rest - sent, travel))
+    return found
+
+
+def _spread(values: list[float], unit: str) -> str:
+    return f"{statistics.median(values):.3f} {unit} ({min(values):.3f} \u2013 {max(values):.3f})"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=10)
+    parser.add_argument("--stops", type=int, default=20)
+    parser.add_argument("--device", choices=("emulator", "firmware", "both"), default="both")
     args = parser.parse_args(argv)
+    kinds = ("emulator", "firmware") if args.device == "both" else (args.device,)
     print(
-        f"watchdog {CONFIG.motion.watchdog:g} s, control_dt {CONFIG.motion.control_dt:g} s, "
-        f"queue_ahead {CONFIG.motion.queue_ahead:g} s; {args.trials} stops each"
-    )
-    print(
-        "| machine | cancel after the last sends | at rest after the last sends | "
-        "at rest after the last step() returned |"
+        "| device | cancel after the last line sent | at rest after the last line sent | "
+        "travel after the cancel |"
     )
     print("| --- | --- | --- | --- |")
-    for name, settings in MACHINES.items():
+    for kind in kinds:
+        grbl_sim = None
+        if kind == "firmware":
+            peers = peers_folder()
+            if peers is None:
+                raise SystemExit("no ../shared/peers (or $SAGABOT_PEERS): grbl-sim is not at hand")
+            grbl_sim = build(peers)
         with (
-            emulated_gantry(settings=settings) as (emulator, camera),
-            connect(emulator, camera) as robot,
+            tempfile.TemporaryDirectory() as folder,
+            rig(kind, Path(folder), grbl_sim=grbl_sim) as r,
         ):
-            runs = [_stop(emulator, robot) for _ in range(args.trials)]
-        cancels = [c for c, _, _ in runs if c is not None]
-
-        def spread(values: list[float]) -> str:
-            if not values:
-                return "none needed"
-            return f"{np.median(values):.3f} s ({min(values):.3f} \u2013 {max(values):.3f})"
-
-        cancel = spread(cancels) + (
-            f", in {len(cancels)} of {len(runs)} stops" if len(cancels) < len(runs) else ""
-        )
+            runs = _stops(r, args.stops)
+        name = "GRBL 1.1h (grbl-sim)" if kind == "firmware" else "emulator"
         print(
-            f"| {name} | {cancel} | {spread([r for _, r, _ in runs])} | "
-            f"{spread([r for _, _, r in runs])} |"
+            f"| {name} | {_spread([c for c, _, _ in runs], 's')} | "
+            f"{_spread([r for _, r, _ in runs], 's')} | {_spread([t for _, _, t in runs], 'mm')} |"
         )
     return 0
 

@@ -13,7 +13,7 @@ import serial
 
 from sagabot.hal.api import HalError, HalFault, HalTimeout
 from sagabot.hal.conformance import BackendConformance
-from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.emulator.machine import MachineSettings
 from sagabot.hal.gantry.backend import GantryBackend
 from sagabot.hal.gantry.calibration import Calibration
 from sagabot.hal.gantry.config import SerialParams
@@ -21,6 +21,7 @@ from sagabot.hal.gantry.framegrab import FrameGrabber
 from sagabot.hal.gantry.protocol import (
     ALARMS,
     BAUD,
+    CYCLE_START,
     ERRORS,
     JOG_CANCEL,
     SOFT_RESET,
@@ -179,28 +180,33 @@ def test_the_head_follows_the_commanded_arc(rig):
         np.testing.assert_allclose(robot.pose()[0], commanded, atol=0.02)
 
 
-def test_the_watchdog_stops_a_lagging_machine_long_before_its_queue_runs_dry():
-    """A machine at a third of the commanded speed builds up queued motion; when the steps
-    stop, the watchdog's jog cancel ends it where it is, not where the queue would take it. (The
-    rule itself, on a clock of its own: tests/test_watchdog.py.)"""
+def test_a_lagging_machine_is_streamed_no_deeper_than_the_queue_limit_and_stopped_short():
+    """A machine at a third of the commanded speed: the steps wait for its planner instead of
+    filling it (a line that waits for room in GRBL's planner runs the whole flushed queue again
+    after a cancel), so the head is never more than the queue limit's jogs behind; when the
+    steps stop, the watchdog's jog cancel ends the motion short of the queue's end. (The rule
+    itself, on a clock of its own: tests/test_watchdog.py.)"""
     slow = MachineSettings(start=CENTRE, max_rate=(900.0, 900.0, 1000.0, 36000.0))
     with emulated_gantry(settings=slow) as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[-15.0, 0.0, 0.0]]))
-        start_x = emulator.position[0]
         robot.drive(np.ones((1, 2)))
+        m = CONFIG.motion
+        jog = robot.world.top_speed * CONFIG.mapping.scale * m.control_dt / m.jogs_per_step
         for _ in range(6):
             began = time.monotonic()
             robot.step()
+            behind = robot._target[0] - emulator.position[0]
+            assert behind <= robot.session.queue_limit * jog + 0.01, behind
+        assert robot.stats.overruns >= 3  # the steps waited for the machine
         queued_x = robot._target[0]  # where the queued jogs end
         assert emulator.moving  # it still had queued motion when the steps stopped
         assert wait_at_rest(emulator, 5.0)
-        assert robot.watchdog_trips >= 1
+        assert robot.stats.watchdog_trips >= 1
         assert wait_for(lambda: any(b == JOG_CANCEL and t > began for t, b in emulator.realtime), 5)
         cancels = [t for t, b in emulator.realtime if b == JOG_CANCEL and t > began]
         # Not before the watchdog's limit, counted from the last step's sends (after it began).
         assert cancels[0] - began >= CONFIG.motion.watchdog - 0.005
-        # Two thirds of the commanded motion was still queued: it stopped well short of that.
-        assert emulator.position[0] - start_x < 0.75 * (queued_x - start_x)
+        assert emulator.position[0] < queued_x - jog
         # The next step carries on from where the head stopped.
         stopped = robot.pose()[0]
         robot.drive(np.zeros((1, 2)))
@@ -283,7 +289,7 @@ def test_jogs_refused_with_error_8_in_two_timesteps_running_are_a_fault():
                     robot.step()
         finally:
             emulator.faults.error = None
-        assert robot.refused_jogs >= 2
+        assert robot.stats.refused_jogs >= 2
         assert wait_stopped(emulator, 2.0)
 
 
@@ -305,18 +311,26 @@ def test_a_device_that_resets_itself_is_a_fault():
         b"<Jog|FS:3000,0>",  # the MPos field lost
         b"<Jog|MPos:100.000,100.000,0.000|FS:3000,0>",  # an axis lost
         b"<Jog|MPos:100.000,100.000,0.000,0.000,5.000|FS:3000,0>",  # one axis too many
+        b"<Jog|MPos:100.000,10k.000,0.000,0.000|FS:3000,0>",  # a byte replaced
     ],
 )
-def test_a_status_report_without_the_machine_position_is_a_clear_fault(rig, report):
-    """Dropped bytes can leave a status report well formed but without all four axes: a fault
-    naming the report, never a crash where the position is read."""
+def test_a_status_report_that_cannot_be_read_is_skipped_and_three_in_a_row_are_a_fault(rig, report):
+    """Line noise can leave a status report without all four axes or with a byte replaced: one
+    is counted and skipped (the next poll carries on), three in a row are a fault naming the
+    report, never a crash where the position is read."""
     emulator, _ = rig
     with connect(*rig) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
         robot.step()
-        robot.link.take_line(report + b"\r\n")  # as the reader thread would take it in
-        with pytest.raises(HalFault, match=r"garbled status report .* no machine position of 4"):
+        link = robot.session.link
+        link.take_line(report + b"\r\n")  # as the reader thread would take it in
+        robot.step()
+        assert robot.pose().shape == (1, 3)
+        assert robot.stats.skipped_reports == 1
+        for _ in range(3):
+            link.take_line(report + b"\r\n")
+        with pytest.raises(HalFault, match=r"3 status reports in a row .* cannot be read"):
             robot.pose()
         assert wait_stopped(emulator, 2.0)
 
@@ -332,7 +346,7 @@ def test_a_reset_right_after_steps_is_not_cancelled_by_the_watchdog(rig):
         far = np.array([[-12.0, 8.0, -2.0]])  # about 70 mm: over a second at the move feed
         robot.reset(far)
         np.testing.assert_allclose(robot.pose()[0], far[0], atol=0.02)
-        assert robot.watchdog_trips == 0
+        assert robot.stats.watchdog_trips == 0
 
 
 def test_a_reset_waits_as_long_as_the_machine_needs_at_its_own_max_rate():
@@ -424,34 +438,48 @@ def test_after_a_limit_alarm_close_returns_promptly_with_a_soft_reset():
         assert took < limit, took
 
 
-def test_a_device_that_takes_no_more_lines_is_soft_reset_and_named():
-    """A GRBL that answers status queries but no lines (a real 1.1h was seen so after repeated
-    jog cancels; the emulator's deaf_on_repeated_cancel fault) is found out within the answer
-    timeout, soft-reset and reported as what it is."""
-    deafening = Faults(deaf_on_repeated_cancel=True)
-    with (
-        emulated_gantry(faults=deafening) as (emulator, camera),
-        connect(emulator, camera) as robot,
-    ):
+def test_a_device_deaf_after_a_repeated_cancel_is_woken_by_a_cycle_start():
+    """A GRBL 1.1h fed a second jog cancel while the first decelerates answers status queries
+    but takes no lines (the emulator has the firmware's fault): the backend finds it out within
+    the answer timeout, wakes it with a cycle start, and the steps go on, no reset."""
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
         robot.step()
-        robot.link.write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
-        robot.link.write(JOG_CANCEL)
+        link = robot.session.link
+        link.write(JOG_CANCEL)  # a host that repeats the cancel while the first decelerates
+        link.write(JOG_CANCEL)
         assert wait_for(lambda: emulator.machine.deaf, 2.0)
-        with pytest.raises(HalFault, match=r"answers status queries and is not moving.*soft-reset"):
+        for _ in range(15):
+            robot.step()
+        assert not emulator.machine.deaf
+        assert robot.stats.deaf_recoveries == 1
+        assert any(b == CYCLE_START for _, b in emulator.realtime)
+        assert not any(b == SOFT_RESET for t, b in emulator.realtime if t > emulator.run_started)
+
+
+def test_a_device_that_a_cycle_start_does_not_wake_is_soft_reset_and_named():
+    """Lines lost on the way leave the device at rest with nothing to answer: the cycle start
+    changes nothing, so the device is soft-reset (no alarm at rest) and the fault named."""
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        emulator.faults.drop = 1.0  # a line that never arrives
+        robot.session.send(b"$J=G91 X1.000 F600.0\n", np.array([201.0, 200.0, 0.0]))
+        emulator.faults.drop = 0.0
+        with pytest.raises(HalFault, match=r"a cycle start did not wake it.*soft-reset"):
             for _ in range(30):
                 robot.step()
-        assert not emulator.machine.deaf  # the reset cleared it
+        assert any(b == CYCLE_START for _, b in emulator.realtime)
+        assert emulator.state == "Idle"  # at rest: the reset raised no alarm
         assert wait_stopped(emulator, 1.0)
 
 
 def test_one_cancel_per_stop_keeps_a_deafening_device_answering():
     """The same fault never strikes from the backend's own stops: steps, pauses that let the
     watchdog stop the head, a reset's stop and close()."""
-    deafening = Faults(deaf_on_repeated_cancel=True)
     sluggish = MachineSettings(start=CENTRE, acceleration=(150.0, 150.0, 200.0, 30000.0))
-    with emulated_gantry(settings=sluggish, faults=deafening) as (emulator, camera):
+    with emulated_gantry(settings=sluggish) as (emulator, camera):
         with connect(emulator, camera) as robot:
             for start in ([0.0, 0.0, 0.0], [2.0, -1.0, 1.0]):
                 robot.reset(np.array([start]))
@@ -459,10 +487,11 @@ def test_one_cancel_per_stop_keeps_a_deafening_device_answering():
                 for _ in range(6):
                     robot.step()
                 time.sleep(0.4)  # the watchdog stops the head
-                assert robot.watchdog_trips >= 1
+                assert robot.stats.watchdog_trips >= 1
                 for _ in range(3):
                     robot.step()
             assert not emulator.machine.deaf
+            assert robot.stats.deaf_recoveries == 0
         assert not emulator.machine.deaf
 
 

@@ -106,7 +106,7 @@ def _run_device(
         # As GantryBackend._advance chains them.
         pose, heading, targets = plan_step(pose, heading, command, config=config, world=WORLD)
         lines = jog_lines(target, targets, seconds, config)
-        for line in lines:
+        for line, end in lines:
             match = jog.fullmatch(line)
             assert match, line
             dx, dy, da = (float(v) if v else 0.0 for v in match.groups()[:3])
@@ -115,6 +115,7 @@ def _run_device(
             # The feed makes the jog last its share of the control timestep.
             assert abs(feed - math.hypot(dx, dy, da) / seconds * 60.0) <= 0.05 + 1e-9, line
             x, y, a = x + dx, y + dy, a + da
+            np.testing.assert_allclose(end, (x, y, a), atol=1e-9)  # where the line ends
             positions.append((x, y, a))
         target = targets[-1]
         ends.append((*pose, x, y, a, *target, step))
@@ -232,7 +233,7 @@ def test_targets_on_the_rim_within_the_slack_are_sent():
     config = GantryConfig()
     edge = 200.0 + REACH + 0.9 * SLACK_MM
     lines = jog_lines(START, np.array([[edge, 200.0, 0.0]]), 1.0, config)
-    assert len(lines) == 1 and _jog_pattern("A").fullmatch(lines[0]).group(1) == b"90.002"
+    assert len(lines) == 1 and _jog_pattern("A").fullmatch(lines[0][0]).group(1) == b"90.002"
     with pytest.raises(HalError):
         jog_lines(START, np.array([[edge + 0.9 * SLACK_MM, 200.0, 0.0]]), 1.0, config)
 
@@ -243,4 +244,5 @@ def test_moves_that_round_to_nothing_send_nothing():
     lines = jog_lines(
         START, np.array([START, [200.5, 199.75, -3.0], [200.5, 199.75, -3.0]]), 0.025, config
     )
-    assert lines == [b"$J=G91 X0.500 Y-0.250 A-3.000 F7323.9\n"]
+    assert [line for line, _ in lines] == [b"$J=G91 X0.500 Y-0.250 A-3.000 F7323.9\n"]
+    np.testing.assert_allclose(lines[0][1], [200.5, 199.75, -3.0])

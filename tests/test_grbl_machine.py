@@ -15,6 +15,7 @@ from sagabot.hal.emulator.machine import (
     MachineSettings,
 )
 from sagabot.hal.gantry.protocol import (
+    CYCLE_START,
     FEED_HOLD,
     JOG_CANCEL,
     SOFT_RESET,
@@ -325,9 +326,9 @@ def test_a_jog_cancel_outside_jog_is_dropped():
     assert m.position[0] == 10.0  # the Run went on to its end
 
 
-def test_a_second_jog_cancel_while_decelerating_does_nothing_on_a_healthy_device():
+def test_a_second_jog_cancel_while_decelerating_does_nothing_on_a_device_without_the_fault():
     def cancelled(twice):
-        m = machine()
+        m = machine(faults=Faults(deaf_on_repeated_cancel=False))
         jogging(m)
         send(m, JOG_CANCEL)
         run(m, 0.01)
@@ -480,27 +481,45 @@ def test_while_a_jog_runs_as_run_jogs_are_error_8_and_jog_cancel_is_ignored():
     assert ask(m, "$J=G91X1F600") == ["ok"] and m.state == "Jog"
 
 
-# The deaf-after-repeated-cancel fault.
-def test_a_repeated_jog_cancel_leaves_a_faulty_device_deaf_until_a_soft_reset():
-    m = machine(faults=Faults(deaf_on_repeated_cancel=True))
+# The deaf-after-repeated-cancel fault: GRBL 1.1h's own, so on by default.
+def deafened(m):
+    """Two jog cancels 10 ms apart while a jog decelerates: at rest, deaf."""
     jogging(m)
     send(m, JOG_CANCEL)
     run(m, 0.01)
     send(m, JOG_CANCEL)
     until(m, lambda: m.state == "Idle")
     assert report(m).state == "Idle" and m.deaf
+
+
+def test_a_repeated_jog_cancel_leaves_the_device_deaf_until_a_soft_reset_which_loses_the_line():
+    m = machine()
+    deafened(m)
     send(m, "$J=G91X1F600\n")
     assert run(m, 5.0) == []
     assert m.rx_free == 128 - len(b"$J=G91X1F600\n")
     assert report(m).state == "Idle"
     send(m, SOFT_RESET)
     assert run(m, 0.01) == [GRBLHAL_BANNER] and not m.deaf
+    assert m.rx_free == 128  # the waiting line is gone with the reset
     assert ask(m, "$J=G91X1F600") == ["ok"]
 
 
+def test_a_cycle_start_wakes_a_deaf_device_and_the_waiting_line_runs():
+    m = machine()
+    deafened(m)
+    before = m.position[0]
+    send(m, "$J=G91X1F600\n")
+    assert run(m, 1.0) == []
+    send(m, CYCLE_START)
+    assert next_output(m) == ["ok"] and not m.deaf
+    until(m, lambda: m.state == "Idle")
+    assert m.position[0] == pytest.approx(before + 1.0)
+
+
 @pytest.mark.parametrize("second_cancel", ["never", "after the stop"])
-def test_a_single_jog_cancel_leaves_the_faulty_device_hearing(second_cancel):
-    m = machine(faults=Faults(deaf_on_repeated_cancel=True))
+def test_a_single_jog_cancel_leaves_the_device_hearing(second_cancel):
+    m = machine()
     jogging(m)
     send(m, JOG_CANCEL)
     until(m, lambda: m.state == "Idle")
@@ -579,7 +598,7 @@ def test_a_line_longer_than_grbls_line_buffer_is_error_11():
 
 
 def test_bytes_that_do_not_fit_the_rx_buffer_are_lost():
-    m = machine(faults=Faults(deaf_on_repeated_cancel=True))
+    m = machine()
     jogging(m)
     send(m, JOG_CANCEL)
     run(m, 0.01)

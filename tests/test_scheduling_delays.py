@@ -38,7 +38,7 @@ def test_a_gantry_reader_held_up_past_the_answer_timeout_is_waited_for():
     'no answer'."""
     with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
-        link = robot.link._serial
+        link = robot.session.link._serial
         read = link.read
         held = []
 

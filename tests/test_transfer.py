@@ -87,8 +87,8 @@ def _inject(name, emulator, camera):
 FAULTS = {
     "error": (HalError, r"error:20 \(unsupported or invalid G-code command\)"),
     "alarm": (HalError, r"ALARM:1 \(hard limit.*never done automatically"),
-    "dropped bytes": (HalError, r"error:\d+ \(|no answer|no status|garbled|unexpected|lost"),
-    "garbled bytes": (HalError, r"error:\d+ \(|no answer|no status|garbled|unexpected|lost"),
+    "dropped bytes": (HalError, r"error:\d+ \(|no answer|no status|cannot be read|lost"),
+    "garbled bytes": (HalError, r"error:\d+ \(|no answer|no status|cannot be read|lost"),
     "latency": (HalError, r"no answer from the gantry|no status report"),
     "port vanishes": (HalError, r"serial link to .* broke"),
     "camera freezes": (HalError, r"camera|127\.0\.0\.1"),

@@ -18,10 +18,11 @@ report.c, limits.c, motion_control.c) and behaves like that firmware:
   ($100..).
 * States Idle, Run, Jog, Hold:0/1, Alarm. A jog cancel (0x85, or ``!`` in Jog) decelerates in
   Jog with no line parsed meanwhile (``?`` is answered), then flushes the planner (not the RX
-  buffer) and goes Idle; 0x85 outside Jog, or again while decelerating, does nothing. A jog being
-  planned (the last ``plan_time`` of its line's time) as the previous jog runs dry starts
-  through auto cycle start as Run: ``$J=`` then gets error:8 and 0x85 is ignored until that
-  block ends. A jog line in flight at a cancel runs after it with the target it was parsed
+  buffer) and goes Idle; 0x85 outside Jog does nothing, and a second one while decelerating
+  leaves the device deaf (``deaf_on_repeated_cancel``, on by default) until ``~`` or 0x18. A
+  jog being planned (the last ``plan_time`` of its line's time) as the previous jog runs dry
+  starts through auto cycle start as Run: ``$J=`` then gets error:8 and 0x85 is ignored until
+  that block ends. A jog line in flight at a cancel runs after it with the target it was parsed
   with (gnea/grbl#95).
 * Alarms: every ``ALARM:N`` line is followed by ``alarm_delay`` (500 ms) in which the main loop
   does nothing. ALARM:1 and 2 (hard and soft limit) are critical: ``[MSG:Reset to continue]``,
@@ -37,7 +38,9 @@ report.c, limits.c, motion_control.c) and behaves like that firmware:
 Not emulated: homing takes no time and probing, check mode ($C), overrides, work offsets other
 than a zero G54, arcs, dwell and grblHAL's own behaviour (its RX flush on 0x85, 100 ms alarm
 delay, ``Alarm:N`` substates) are absent; bytes lost during EEPROM writes are not lost here.
-Soft limits count from 0 up to ``$13x`` (a rotary pan axis from -$13x to +$13x).
+Soft limits count as 1.1h's do, from 0 at home down to -``$13x`` on every axis; in the grblHAL
+mode from 0 up to ``$13x`` (a rotary pan axis from -$13x to +$13x). The XYZ mode ships as 1.1h
+does ($20=0, $22=0, $10=1); the grblHAL mode with soft limits, homing and the Bf: field on.
 
 Faults (:class:`Faults`): the firmware's own (``error``, ``alarm``, ``deaf_on_repeated_cancel``)
 act here; those of the link (``drop``, ``garble``, ``latency``, ``vanish_after``) in pty.py.
@@ -132,12 +135,13 @@ class MachineSettings:
     """$11, mm: how fast the planner takes a corner."""
     rx_buffer: int = RX_BUFFER_GRBL
     planner_blocks: int = 15
-    soft_limits: bool = True
-    """$20."""
-    homing: bool = True
-    """$22: homing cycle enabled."""
-    report_mask: int = 3
-    """$10: 1 machine positions (else work positions), 2 the Bf: field."""
+    soft_limits: bool | None = None
+    """$20 (None: the mode's default, off on GRBL 1.1h as shipped, on in the grblHAL mode)."""
+    homing: bool | None = None
+    """$22: homing cycle enabled (None: as soft_limits)."""
+    report_mask: int | None = None
+    """$10: 1 machine positions (else work positions), 2 the Bf: field (None: 1 on GRBL
+    1.1h as shipped, 3 in the grblHAL mode)."""
     startup_blocks: tuple[str, ...] = ()
     """$N0, $N1: G-code blocks run after every reset, each echoed as ``>block:ok``."""
     boot_noise: bytes = b""
@@ -159,6 +163,13 @@ class MachineSettings:
         if self.axes not in AXIS_MODES:
             raise ValueError(f"axes must be one of {list(AXIS_MODES)}, got {self.axes!r}")
         defaults = AXIS_DEFAULTS[self.axes]
+        classic = self.axes == "XYZ"  # GRBL 1.1h's defaults.h: $20=0, $22=0, $10=1
+        if self.soft_limits is None:
+            self.soft_limits = not classic
+        if self.homing is None:
+            self.homing = not classic
+        if self.report_mask is None:
+            self.report_mask = 1 if classic else 3
         filled = {
             "max_travel": tuple(d.travel for d in defaults),
             "max_rate": tuple(d.rate for d in defaults),
@@ -219,10 +230,12 @@ class Faults:
     alarm_after: float = 0.0
     vanish_after: float | None = None
     """The port disappears this many seconds into the run."""
-    deaf_on_repeated_cancel: bool = False
-    """A jog cancel (0x85) that arrives while one is still decelerating leaves the device deaf:
-    once stopped it reports Idle and answers ``?``, but never parses or answers another line
-    until a soft reset (seen on a real GRBL 1.1h behind a pty fed repeated 0x85)."""
+    deaf_on_repeated_cancel: bool = True
+    """A jog cancel (0x85) that arrives while one is still decelerating leaves the device deaf,
+    as GRBL 1.1h is (protocol.c: the suspend left at HOLD_COMPLETE | MOTION_CANCEL; grbl-sim fed
+    two cancels about 90 ms apart went deaf in most stops): once stopped it reports Idle and
+    answers ``?`` but parses no line until a cycle start (``~``), after which a line that was
+    waiting runs, or a soft reset, which loses it. On by default, as on the firmware."""
 
     def check(self) -> None:
         """ValueError naming the first fault setting that makes no sense."""
@@ -427,7 +440,7 @@ class GrblMachine:
         self._cancelling = False
         self._soft_limit = False  # a G-code move beyond travel waits for the machine to stop
         self._deaf_pending = False
-        self._deaf = False  # the deaf_on_repeated_cancel fault struck: no line read until 0x18
+        self._deaf = False  # the deaf_on_repeated_cancel fault struck: no line until ~ or 0x18
         self._phase = _READY
         self._due = math.inf
         self._after_delay = _THEN_GO_ON
@@ -565,7 +578,8 @@ class GrblMachine:
 
     @property
     def deaf(self) -> bool:
-        """Whether the deaf_on_repeated_cancel fault has struck (until a soft reset)."""
+        """Whether the deaf_on_repeated_cancel fault has struck (until a cycle start or a soft
+        reset)."""
         return self._deaf
 
     @property
@@ -619,7 +633,7 @@ class GrblMachine:
         if self.state == "Idle" and self._blocks and not self._cancelling:
             self.state = "Run"  # auto cycle start: a queued block and nothing running it
             return True
-        return phase == _READY and not (self._suspended() or self._deaf) and self._read_line()
+        return phase == _READY and not self._suspended() and self._read_line()
 
     def _fault_alarm_time(self) -> float | None:
         f = self.faults
@@ -628,9 +642,9 @@ class GrblMachine:
         return self.run_started + f.alarm_after
 
     def _suspended(self) -> bool:
-        """Whether the main loop sits in GRBL's suspend loop: a jog cancel decelerating, or a
-        completed feed hold."""
-        return self._cancelling or (self.state == "Hold" and self._hold_complete)
+        """Whether the main loop sits in GRBL's suspend loop: a jog cancel decelerating, a
+        completed feed hold, or the suspend a repeated jog cancel leaves (deaf)."""
+        return self._cancelling or self._deaf or (self.state == "Hold" and self._hold_complete)
 
     def _read_line(self) -> bool:
         """Read bytes from the RX buffer as GRBL's main loop does (whitespace and control
@@ -730,6 +744,8 @@ class GrblMachine:
                 self.state, self._hold_complete = "Hold", False
             elif self.state == "Idle":
                 self.state, self._hold_complete = "Hold", True
+        elif byte == CYCLE_START[0] and self._deaf:
+            self._deaf = False  # the suspend cleared: a line that was waiting runs
         elif byte == CYCLE_START[0] and self.state == "Hold" and self._hold_complete:
             self._hold_complete = False
             self.state = "Run" if self._blocks else "Idle"
@@ -1060,11 +1076,15 @@ class GrblMachine:
         return target
 
     def _outside(self, target: list[float] | tuple[float, ...]) -> bool:
-        """Whether a target lies beyond the soft limits: 0 to $13x, the pan -$13x to $13x."""
+        """Whether a target lies beyond the soft limits. GRBL 1.1h counts machine space from 0
+        at home down to -$13x on every axis (system.c, system_check_travel_limits, built without
+        HOMING_FORCE_SET_ORIGIN); the grblHAL mode counts 0 up to $13x, the pan -$13x to
+        $13x."""
+        classic = self.axes == "XYZ"
         pan = self.axes.index(PAN_AXIS[self.axes])
         for i, (value, travel) in enumerate(zip(target, self.settings.max_travel, strict=True)):
-            low = -travel if i == pan else 0.0
-            if not low <= value <= travel:
+            low, high = (-travel, 0.0) if classic else (-travel if i == pan else 0.0, travel)
+            if not low <= value <= high:
                 return True
         return False
 
@@ -1224,9 +1244,8 @@ class GrblMachine:
             deaf = self._deaf_pending
             self._halt()  # the planner flushed, parser and planner synced to where it stopped
             self.state = "Idle"
-            if deaf:  # a line waiting for the cancel to end is never answered either
+            if deaf:  # a line waiting for the cancel to end waits on, until ~ or 0x18
                 self._deaf = True
-                self._parsed, self._phase = None, _READY
         elif self.state == "Hold":
             if self._soft_limit:
                 self._alarm_now(2, _THEN_CRITICAL)

@@ -19,7 +19,7 @@ import threading
 import time
 import tty
 
-from sagabot.hal.emulator.machine import Faults, GrblMachine, MachineSettings
+from sagabot.hal.emulator.machine import LOG_LENGTH, Faults, GrblMachine, MachineSettings
 
 #: The longest the thread sleeps between advancing the machine, seconds: what waits on motion
 #: (an answer held back by a full planner, the end of a jog cancel) comes at most this late.
@@ -63,6 +63,9 @@ class GrblEmulator:
         self._lock = threading.Lock()
         self.vanished = False
         self._outbox: collections.deque[tuple[float, bytes]] = collections.deque()
+        self._said: collections.deque[tuple[float, str]] = collections.deque(maxlen=LOG_LENGTH)
+        self._track: collections.deque[tuple[float, ...]] = collections.deque(maxlen=LOG_LENGTH)
+        self._saying = b""
         self._error: BaseException | None = None
         self._running = True
         self._epoch = time.monotonic()  # the machine's time 0
@@ -94,6 +97,13 @@ class GrblEmulator:
         with self._lock:
             self._catch_up()
             self.machine.alarm(code)
+
+    def receive(self, data: bytes) -> None:
+        """Bytes from a second sender on the device's line (an operator's terminal beside the
+        client), arriving now."""
+        with self._lock:
+            self._catch_up()
+            self.machine.receive(data)
 
     def reset_button(self) -> None:
         """The device resets on its own (its reset button, a brown-out): the banner, and
@@ -146,6 +156,20 @@ class GrblEmulator:
             return [(self._epoch + t, b) for t, b in self.machine.realtime]
 
     @property
+    def track(self) -> list[tuple[float, ...]]:
+        """(time.monotonic(), position...) each time the emulator's thread found the position
+        changed (every TICK at most), oldest first."""
+        with self._lock:
+            return list(self._track)
+
+    @property
+    def said(self) -> list[tuple[float, str]]:
+        """(time.monotonic(), line) of the newest lines the device sent, as sent (faults and
+        all), oldest first."""
+        with self._lock:
+            return list(self._said)
+
+    @property
     def last_moving(self) -> float | None:
         """When the machine last moved (time.monotonic()), or None."""
         t = self.machine.last_moving
@@ -181,6 +205,7 @@ class GrblEmulator:
                 now = time.monotonic()
                 with self._lock:
                     self._catch_up(now)
+                    self._note_position(now)
                     if data:
                         self.machine.receive(self._lossy(data))
                     out = self.machine.take_output()
@@ -219,6 +244,12 @@ class GrblEmulator:
         if behind > 0:
             self.machine.advance(behind)
 
+    def _note_position(self, now: float) -> None:
+        """Add the position to the track where it changed (the caller holds the lock)."""
+        position = tuple(self.machine.position)
+        if not self._track or self._track[-1][1:] != position:
+            self._track.append((now, *position))
+
     def _lossy(self, data: bytes) -> bytes:
         if not self.faults.drop:
             return data
@@ -254,5 +285,9 @@ class GrblEmulator:
                     out.append(byte)
                 data = out
             master = self._master
+            *lines, self._saying = (self._saying + bytes(data)).split(b"\n")
+            for line in lines:
+                if line.strip():
+                    self._said.append((now, line.strip().decode("ascii", errors="replace")))
         with contextlib.suppress(OSError):  # a real device's bytes go nowhere too
             os.write(master, data)

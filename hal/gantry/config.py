@@ -33,6 +33,8 @@ STOPPING_MARGIN = 0.05
 LIMIT_SLACK_MM = 0.002
 #: The smallest receive buffer we accept, bytes (GRBL's is 128).
 MIN_RX_BUFFER = 64
+#: Lines in flight at most, by default.
+LINES_IN_FLIGHT = 2
 #: Seconds to wait for the answer to a line, and for the banner at connect (the defaults).
 ANSWER_TIMEOUT = 1.0
 BANNER_TIMEOUT = 3.0
@@ -49,6 +51,10 @@ class SerialParams:
     baud: int = BAUD
     rx_buffer: int = RX_BUFFER_GRBL
     """The device's receive buffer, bytes (128 on GRBL, 1024 on grblHAL)."""
+    lines_in_flight: int = LINES_IN_FLIGHT
+    """Lines sent and not yet answered, at most (within the RX buffer's bytes too). A line
+    waits unanswered in the device's RX buffer while its planner is full, and each such line
+    runs after a jog cancel (GRBL 1.1, gnea/grbl#95): fewer lines in flight, a shorter stop."""
     answer_timeout: float = ANSWER_TIMEOUT
     """Seconds to wait for the ok or error:N of a line, or for a status report."""
     banner_timeout: float = BANNER_TIMEOUT
@@ -193,6 +199,8 @@ def _check(c: GantryConfig) -> None:
         problems.append(
             ("serial.rx_buffer", f"must be >= {MIN_RX_BUFFER} bytes, got {s.rx_buffer}")
         )
+    if s.lines_in_flight < 1:
+        problems.append(("serial.lines_in_flight", f"must be >= 1, got {s.lines_in_flight}"))
     for key in ("answer_timeout", "banner_timeout"):
         if getattr(s, key) <= 0:
             problems.append((f"serial.{key}", f"must be > 0 seconds, got {getattr(s, key)}"))

@@ -260,14 +260,16 @@ class FrameGrabber:
                     )
                 self._cond.wait(left)
 
-    def close(self) -> None:
-        """Stop the reader thread and release the capture. Safe to call again."""
+    def close(self, *, wait: bool = True) -> None:
+        """Stop the reader thread and release the capture; with ``wait`` False, only tell the
+        reader to stop (a later close() waits for it). Safe to call again."""
         with self._cond:
-            if self._closed:
-                return
+            first = not self._closed
             self._closed = True
             self._cond.notify_all()
         self._stop.set()
+        if not wait or (not first and not self._thread.is_alive()):
+            return
         self._thread.join(self._open_timeout + self._read_timeout + CALL_GRACE)
         if self._thread.is_alive():
             logger.warning(

@@ -45,10 +45,10 @@ def plan_step(
 
 def jog_lines(
     start: np.ndarray, targets: np.ndarray, seconds: float, config: GantryConfig
-) -> list[bytes]:
+) -> list[tuple[bytes, np.ndarray]]:
     """Incremental jog lines from machine target ``start`` through ``targets`` (K, 3), each
-    taking ``seconds``; refuses (HalError, nothing sent) if any target leaves the travel or the
-    arena. Moves that round to nothing are left out."""
+    taking ``seconds``, with the target each ends at; refuses (HalError, nothing sent) if any
+    target leaves the travel or the arena. Moves that round to nothing are left out."""
     outside = config.travel.outside(targets) | config.arena_outside(targets)
     outside |= ~np.isfinite(targets).all(axis=-1)
     if outside.any():
@@ -65,6 +65,7 @@ def jog_lines(
         if np.any(delta != 0):
             distance = float(np.sqrt((delta**2).sum()))
             feed = distance / seconds * 60.0
-            lines.append(protocol.jog_line(*delta, feed=feed, pan_axis=config.mapping.pan_axis))
+            line = protocol.jog_line(*delta, feed=feed, pan_axis=config.mapping.pan_axis)
+            lines.append((line, previous + delta))
         previous = point
     return lines
