@@ -492,20 +492,26 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
 
     from sagabot.files.atomic import write_text
     from sagabot.hal.emulator.camera import EmulatedCamera
-    from sagabot.hal.emulator.options import machine_settings, parse_faults
-    from sagabot.hal.emulator.pty import GrblEmulator
+    from sagabot.hal.emulator.options import open_device, parse_faults
     from sagabot.hal.gantry.calibration import Calibration
     from sagabot.hal.gantry.config import GantryConfig
 
     config = GantryConfig.load(args.config) if args.config else GantryConfig()
     faults = parse_faults(args.fault)
-    settings = machine_settings(config, args.axes, args.config)
+    axes = "XYZ" if args.firmware is not None and args.axes is None else args.axes or "XYZA"
+    device = open_device(
+        config,
+        axes=axes,
+        faults=faults,
+        start_alarmed=args.start_alarmed,
+        firmware=args.firmware,
+        config_name=args.config,
+    )
     calibration = Calibration.emulated(tile=args.tile)
     out = Path(args.out)
     calibration_path = calibration.save(out / "camera.toml")
-    emulator = GrblEmulator(settings, start_alarmed=args.start_alarmed, faults=faults.device)
     with (
-        emulator as emu,
+        device as emu,
         EmulatedCamera(
             emu,
             config,
@@ -517,9 +523,12 @@ def _emulate_gantry(args: argparse.Namespace) -> int:
     ):
         setup = {"port": emu.port, "camera": camera.url, "calibration": str(calibration_path)}
         write_text(out / "emulator.json", json.dumps(setup, indent=2) + "\n")
-        firmware = "GRBL 1.1h" if args.axes == "XYZ" else "grblHAL-like 4-axis GRBL"
         size = f"{calibration.width} x {calibration.height}"
-        print(f"{firmware} emulator on {emu.port} (axes {args.axes}, any baud)")
+        if args.firmware is not None:
+            print(f"GRBL 1.1h itself (grbl-sim, {emu.executable}) on {emu.port} (axes XYZ)")
+        else:
+            firmware = "GRBL 1.1h" if axes == "XYZ" else "grblHAL-like 4-axis GRBL"
+            print(f"{firmware} emulator on {emu.port} (axes {axes}, any baud)")
         print(f"camera:      {camera.url} ({size}, {args.fps:g} fps)")
         print(f"calibration: {calibration_path}")
         if faults.given:
@@ -673,9 +682,17 @@ def build_parser() -> argparse.ArgumentParser:
     emulate.add_argument(
         "--axes",
         choices=AXIS_MODES,
-        default="XYZA",
         help="XYZA (default): a grblHAL with the pan on A; XYZ: a classic 3-axis GRBL 1.1h "
         'with the pan on Z (needs a config with pan_axis = "Z": configs/gantry_xyz.toml)',
+    )
+    emulate.add_argument(
+        "--firmware",
+        nargs="?",
+        const="",
+        metavar="PEERS",
+        help="GRBL 1.1h itself instead of the emulator: grbl-sim built from PEERS (default "
+        "$SAGABOT_PEERS or ../shared/peers), needs socat and a C compiler and a config with "
+        'pan_axis = "Z"',
     )
     emulate.add_argument(
         "--fault",

@@ -459,20 +459,55 @@ def test_a_device_deaf_after_a_repeated_cancel_is_woken_by_a_cycle_start():
 
 
 def test_a_device_that_a_cycle_start_does_not_wake_is_soft_reset_and_named():
-    """Lines lost on the way leave the device at rest with nothing to answer: the cycle start
-    changes nothing, so the device is soft-reset (no alarm at rest) and the fault named."""
+    """A line lost on the way leaves one line in flight that no answer will come for: once the
+    stream stops long enough for it to be overdue, the device is at rest, the cycle start
+    changes nothing, and no unreadable line could have been its answer, so the device is
+    soft-reset (no alarm at rest) and the fault named."""
     with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
         robot.reset(np.array([[0.0, 0.0, 0.0]]))
         robot.drive(np.ones((1, 2)))
-        emulator.faults.drop = 1.0  # a line that never arrives
-        robot.session.send(b"$J=G91 X1.000 F600.0\n", np.array([201.0, 200.0, 0.0]))
-        emulator.faults.drop = 0.0
+        port = robot.session.link._serial
+        write = port.write
+        port.write = len  # a line that never reaches the device
+        try:
+            robot.session.send(b"$J=G91 X1.000 F600.0\n", np.array([201.0, 200.0, 0.0]))
+        finally:
+            port.write = write
+        for _ in range(3):
+            robot.step()  # the answers that come are taken in order: one stays owed
+        time.sleep(1.5 * CONFIG.serial.answer_timeout)  # the controller pauses
         with pytest.raises(HalFault, match=r"a cycle start did not wake it.*soft-reset"):
-            for _ in range(30):
-                robot.step()
+            robot.step()
         assert any(b == CYCLE_START for _, b in emulator.realtime)
         assert emulator.state == "Idle"  # at rest: the reset raised no alarm
         assert wait_stopped(emulator, 1.0)
+
+
+def test_an_answer_lost_to_line_noise_is_taken_as_answered_once_the_device_rests():
+    """An ``ok`` with a byte replaced is skipped, never taken for an ok; one line then stays
+    owed. Once the device is at rest with it overdue, the cycle start changes nothing, and the
+    unreadable short line is taken as its answer: counted, and the run goes on."""
+    with emulated_gantry() as (emulator, camera), connect(emulator, camera) as robot:
+        robot.reset(np.array([[0.0, 0.0, 0.0]]))
+        robot.drive(np.ones((1, 2)))
+        link = robot.session.link
+        take, garbled = link.take_line, []
+
+        def noisy(raw):
+            if raw == b"ok" and not garbled:
+                garbled.append(raw)
+                raw = b"oX"  # as a noisy line would leave it
+            take(raw)
+
+        link.take_line = noisy
+        for _ in range(3):
+            robot.step()
+        time.sleep(1.5 * CONFIG.serial.answer_timeout)  # the controller pauses
+        for _ in range(3):
+            robot.step()
+        stats = robot.stats
+        assert garbled and stats.skipped_lines == 1 and stats.lost_answers == 1
+        assert not any(b == SOFT_RESET for t, b in emulator.realtime if t > emulator.run_started)
 
 
 def test_one_cancel_per_stop_keeps_a_deafening_device_answering():

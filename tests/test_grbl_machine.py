@@ -25,6 +25,8 @@ from sagabot.hal.gantry.protocol import (
 
 #: Reply times fixed, so that tests can count milliseconds.
 FIXED = {"line_time": (0.002, 0.002), "report_time": (0.001, 0.001)}
+#: Seconds a hold lets the step segments already prepared run before it decelerates.
+HOLD = MachineSettings().hold_latency
 GRBLHAL_BANNER = "GrblHAL 1.1f ['$' or '$HELP' for help]"
 GRBL_BANNER = "Grbl 1.1h ['$' for help]"
 UNLOCK = "[MSG:'$H'|'$X' to unlock]"
@@ -213,7 +215,9 @@ def test_a_g_code_move_beyond_travel_stops_the_run_then_is_a_critical_alarm_2():
     held = m.position[0]
     out += until(m, lambda: m.speed == 0)
     assert out == ["ALARM:2"] and m.state == "Alarm"
-    assert m.position[0] - held == pytest.approx(50.0**2 / (2 * 1500.0), abs=0.004)
+    # The segments already prepared run at speed, then it decelerates at 1500 mm/s^2.
+    stopping = 50.0 * HOLD + 50.0**2 / (2 * 1500.0)
+    assert m.position[0] - held == pytest.approx(stopping, abs=0.004)
     assert run(m, 0.5) == ["[MSG:Reset to continue]"]
     assert report_silence(m)
     send(m, SOFT_RESET)
@@ -289,12 +293,14 @@ def test_a_jog_cancel_decelerates_in_jog_then_flushes_the_planner_and_is_idle():
     assert m.planner_free == 13
     start = m.position[0]
     send(m, JOG_CANCEL)
+    prepared = speeds(m, HOLD - 0.001)  # the step segments already prepared run at speed
+    assert prepared == pytest.approx([50.0] * len(prepared))
     slowing = speeds(m, 0.02)
     assert slowing == sorted(slowing, reverse=True) and 0 < slowing[-1] < 50
     assert report(m).state == "Jog"
     until(m, lambda: m.state == "Idle")
     assert m.speed == 0 and m.planner_free == 15
-    assert m.position[0] - start == pytest.approx(50.0**2 / (2 * 1500.0), abs=0.01)
+    assert m.position[0] - start == pytest.approx(50.0 * HOLD + 50.0**2 / 3000.0, abs=0.01)
     assert m.position[1] == 0.0  # the queued Y jog was flushed
 
 
@@ -365,7 +371,8 @@ def test_a_jog_in_flight_at_a_cancel_runs_afterwards_to_the_target_it_was_parsed
     send(m, JOG_CANCEL)
     # Its ok comes once the cancel has stopped the machine, and it starts a jog from there.
     assert next_output(m) == ["ok"] and m.state == "Jog"
-    assert m.position[0] == pytest.approx(cancelled_at + 50.0**2 / (2 * 1500.0), abs=0.01)
+    stopping = 50.0 * HOLD + 50.0**2 / (2 * 1500.0)
+    assert m.position[0] == pytest.approx(cancelled_at + stopping, abs=0.01)
     until(m, lambda: m.state == "Idle")
     assert m.position[0] == 25.0
 

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import serial
 
+from sagabot.hal.gantry.config import GantryConfig
 from sagabot.hal.gantry.protocol import parse_status
 
 #: The environment variable that names the peers folder (holding ``build-grbl-sim`` and
@@ -88,6 +89,34 @@ def _die_with_parent() -> None:
 
 class FirmwareError(RuntimeError):
     """grbl-sim cannot be built or started, or stopped answering while being set up."""
+
+
+def for_config(
+    config: GantryConfig,
+    *,
+    peers: str | os.PathLike[str] | None = None,
+    config_name: str | None = None,
+) -> FirmwareGantry:
+    """GRBL 1.1h (grbl-sim, built from ``peers``: ``$SAGABOT_PEERS`` or ``../shared/peers`` by
+    default) set up as the 3-axis machine ``config`` drives (PAN_ON_Z: no soft limits, so the
+    config's own travel is the only one), the head at the arena's centre. FirmwareError where
+    there is no peers folder, or the config does not put the pan on Z (the firmware has X, Y
+    and Z only)."""
+    name = config_name or "the default gantry config"
+    if config.mapping.pan_axis != "Z":
+        raise FirmwareError(
+            f"GRBL 1.1h has the axes X, Y and Z, but {name} puts the pan on "
+            f'{config.mapping.pan_axis}: give a config with pan_axis = "Z" under [mapping] '
+            "(configs/gantry_xyz.toml)"
+        )
+    folder = Path(peers) if peers else peers_folder()
+    if folder is None or not (folder / "build-grbl-sim").is_file():
+        raise FirmwareError(
+            f"no GRBL peers folder with build-grbl-sim at {folder or '../shared/peers'}: give "
+            f"its path, or set ${PEERS_ENV}"
+        )
+    origin = config.mapping.origin
+    return FirmwareGantry(build(folder), start=(origin[0], origin[1], config.mapping.pan_offset))
 
 
 def peers_folder(repository: str | os.PathLike[str] | None = None) -> Path | None:

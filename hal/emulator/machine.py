@@ -158,6 +158,10 @@ class MachineSettings:
     """Seconds from a soft reset without an alarm to the banner."""
     alarm_delay: float = 0.5
     """Seconds the main loop stops after each ALARM:N line (1.1h's delay_ms(500))."""
+    hold_latency: float = 0.05
+    """Seconds of motion a hold or jog cancel lets run before it decelerates: the step segments
+    already prepared (stepper.c: SEGMENT_BUFFER_SIZE 6, so 5 segments of 10 ms,
+    ACCELERATION_TICKS_PER_SECOND 100), at the speed they were prepared for."""
 
     def __post_init__(self) -> None:
         if self.axes not in AXIS_MODES:
@@ -271,6 +275,8 @@ _RESTART = "restart"  # a soft reset: the banner at _due
 # What follows an alarm's delay.
 _THEN_CRITICAL, _THEN_RESTART, _THEN_GO_ON = "critical", "restart", "go on"
 
+#: Machine time too short to move in, seconds.
+_TIME_EPSILON = 1e-9
 _REALTIME = frozenset(b[0] for b in (STATUS_QUERY, FEED_HOLD, CYCLE_START, SOFT_RESET, JOG_CANCEL))
 _END_OF_LINE = frozenset(b"\r\n")
 _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)")
@@ -438,6 +444,7 @@ class GrblMachine:
         self.state = "Alarm" if start_alarmed else "Idle"
         self._hold_complete = False
         self._cancelling = False
+        self._hold_at = -math.inf  # when the last hold or jog cancel began
         self._soft_limit = False  # a G-code move beyond travel waits for the machine to stop
         self._deaf_pending = False
         self._deaf = False  # the deaf_on_repeated_cancel fault struck: no line until ~ or 0x18
@@ -695,7 +702,7 @@ class GrblMachine:
             # limits_soft_check: hold to a stop if running, then the critical ALARM:2.
             self._soft_limit = True
             if self.state == "Run":
-                self.state, self._hold_complete = "Hold", False
+                self._begin_hold()
             elif not (self.state == "Hold" and not self._hold_complete):
                 self._alarm_now(2, _THEN_CRITICAL)
 
@@ -741,7 +748,7 @@ class GrblMachine:
             if self.state == "Jog":
                 self._jog_cancel(repeated_counts=False)  # a feed hold cancels a jog
             elif self.state == "Run":
-                self.state, self._hold_complete = "Hold", False
+                self._begin_hold()
             elif self.state == "Idle":
                 self.state, self._hold_complete = "Hold", True
         elif byte == CYCLE_START[0] and self._deaf:
@@ -750,9 +757,14 @@ class GrblMachine:
             self._hold_complete = False
             self.state = "Run" if self._blocks else "Idle"
 
+    def _begin_hold(self) -> None:
+        self.state, self._hold_complete = "Hold", False
+        self._hold_at = self.now
+
     def _jog_cancel(self, *, repeated_counts: bool) -> None:
         if not self._cancelling:
             self._cancelling = True
+            self._hold_at = self.now
         elif repeated_counts and self.faults.deaf_on_repeated_cancel:
             self._deaf_pending = True
         # Otherwise GRBL's "already holding" guard: nothing.
@@ -1171,10 +1183,13 @@ class GrblMachine:
         self.last_moving = self.now
         block = self._blocks[0]
         remaining = block.length - block.done
-        if self._cancelling or self.state == "Hold":
+        holding = self._cancelling or self.state == "Hold"
+        prepared = self._hold_at + self.settings.hold_latency - self.now
+        if holding and prepared <= _TIME_EPSILON:
             used, done = self._brake(block, remaining, dt)
         else:
-            used, done = self._run_block(block, remaining, dt)
+            # The segments the stepper has already prepared run before a hold's deceleration.
+            used, done = self._run_block(block, remaining, min(dt, prepared) if holding else dt)
         self.last_moving = self.now + used
         if done:
             self._blocks.popleft()

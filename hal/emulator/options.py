@@ -69,6 +69,42 @@ def parse_faults(items: Iterable[str]) -> FaultOptions:
     return FaultOptions(given=given, device=device, camera=camera)
 
 
+def open_device(
+    config: GantryConfig,
+    *,
+    axes: str,
+    faults: FaultOptions,
+    start_alarmed: bool = False,
+    firmware: str | None = None,
+    config_name: str | None = None,
+):
+    """The device ``sagabot emulate-gantry`` runs, started: the emulator as ``config`` and
+    ``axes`` describe it (:func:`machine_settings`), or, with ``firmware`` (a peers folder, or
+    "" for the default one), GRBL 1.1h itself (hal/emulator/firmware.py: grbl-sim, 3 axes, the
+    pan on Z). ValueError for what the firmware cannot be asked: the emulator's own faults, a
+    power-up in Alarm, or axes other than XYZ."""
+    if firmware is None:
+        from sagabot.hal.emulator.pty import GrblEmulator
+
+        settings = machine_settings(config, axes, config_name)
+        return GrblEmulator(settings, start_alarmed=start_alarmed, faults=faults.device)
+    from sagabot.hal.emulator.firmware import FirmwareError, for_config
+
+    own = [key for key in faults.given if key not in CAMERA_FAULTS]
+    if own or start_alarmed or axes != "XYZ":
+        what = (
+            f"--fault {', '.join(own)}" if own else "--start-alarmed" if start_alarmed else "--axes"
+        )
+        raise ValueError(
+            f"--firmware runs GRBL 1.1h itself, 3 axes with the pan on Z and none of the "
+            f"emulator's faults: drop {what} (--axes XYZ, camera faults only)"
+        )
+    try:
+        return for_config(config, peers=firmware or None, config_name=config_name)
+    except FirmwareError as error:
+        raise ValueError(f"--firmware: {error}") from error
+
+
 def machine_settings(
     config: GantryConfig, axes: str, config_name: str | None = None
 ) -> MachineSettings:

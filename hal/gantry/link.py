@@ -15,7 +15,7 @@ that is neither ``ok``, ``error:N``, ``ALARM:N``, a ``[...]`` message, a banner 
 logged, counted and skipped; only ``GARBLED_IN_A_ROW`` reports in a row that cannot be read are a
 fault, and silence is one only once ``?`` has been asked again (:meth:`GrblLink.poll`). An
 unreadable line is never taken for an ``ok``: where one may have been an answer, the owner finds
-out when the device is at rest (:meth:`GrblLink.unreadable_since`).
+out when the device is at rest (:meth:`GrblLink.answers_unread`).
 
 Timeouts on a busy computer: a wait for the device (an answer, a status report, room in its RX
 buffer) times out only once the reader has taken in everything the device sent before the
@@ -75,6 +75,10 @@ _WAIT_SLICE = 0.05
 _WAIT_FLOOR = 0.005
 #: Seconds close() waits for the reader thread to end (it wakes every POLL).
 _JOIN_TIMEOUT = 1.0
+#: An unreadable line may have been an answer (error:NN with a byte replaced, or added) only
+#: if it is this short and has none of these characters.
+ANSWER_LIKE = 9
+_REPORT_CHARS = frozenset("<>|,[]")
 #: GRBL ends its lines with \r\n: either one ends a line (a garbled \n leaves the \r).
 _LINE_END = re.compile(rb"[\r\n]")
 
@@ -137,10 +141,12 @@ class GrblLink:
         self.alarms: list[int] = []
         self.last_line = time.monotonic()
         #: Status reports and other lines that could not be read and were skipped, and when
-        #: each other line was (the answers they may have been).
+        #: each one that may have been an answer came (:meth:`answer_like_since`).
         self.skipped_reports = 0
         self.skipped_lines = 0
-        self._skipped_at: collections.deque[float] = collections.deque(maxlen=64)
+        self._answer_like_at: collections.deque[float] = collections.deque(maxlen=64)
+        #: When the last line in flight was answered (or voided).
+        self._all_answered_at = -math.inf
         self._garbled_run = 0
         #: Answers that arrived with no line in flight, taken as the answers of lines given up
         #: as answered by an unreadable line (:meth:`give_up_answers`).
@@ -370,6 +376,8 @@ class GrblLink:
         sent, _ = self.pending.popleft()
         self._counter.answered()
         self.answer_time = now
+        if not self.pending:
+            self._all_answered_at = now
         if self._on_answer(sent, line) or line.kind == "ok":
             return None
         return HalFault(
@@ -417,20 +425,25 @@ class GrblLink:
         if self._connecting:
             return None
         self.skipped_lines += 1
-        self._skipped_at.append(now)
+        if len(text) <= ANSWER_LIKE and not _REPORT_CHARS.intersection(text):
+            self._answer_like_at.append(now)
         log.info("gantry: skipped a line that cannot be read: %r", text)
         return None
 
     def _void_lines(self) -> None:
-        """A reset has emptied the device's buffers: no line is in flight. The caller holds
-        the lock."""
+        """A reset has emptied the device's buffers (or the lines in flight are given up): no
+        line is in flight. The caller holds the lock."""
         self.pending.clear()
         self._counter.reset()
+        self._all_answered_at = time.monotonic()
 
-    def unreadable_since(self, since: float) -> int:
-        """How many unreadable lines (not reports) arrived after ``since`` (time.monotonic())."""
+    def answers_unread(self) -> int:
+        """How many unreadable lines that may have been an answer (``ok`` or ``error:N`` with a
+        byte replaced: short, and without a report's or a message's characters) arrived since
+        the last time no line was in flight: answers are taken in order, so one lost to noise
+        leaves the newest line in flight owed, however long after it came."""
         with self.cond:
-            return sum(1 for t in self._skipped_at if t > since)
+            return sum(1 for t in self._answer_like_at if t > self._all_answered_at)
 
     def give_up_answers(self) -> int:
         """Take every line in flight as answered (their answers were lines that could not be

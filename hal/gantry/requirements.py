@@ -12,9 +12,6 @@ from sagabot.hal.gantry import protocol
 from sagabot.hal.gantry.config import STOPPING_MARGIN, WATCHDOG_LIMIT, GantryConfig
 from sagabot.model.params import WorldParams
 
-#: Seconds a stop takes at most, when the device's rates and accelerations are not known.
-DEFAULT_STOP_TIME = 0.5
-
 
 def check_axes(count: int, config: GantryConfig, port: str) -> None:
     """HalFault, saying what to set, if the pan axis is not among the ``count`` axes the
@@ -87,17 +84,6 @@ def top_speed_stop(
     speeds = {0: speed, 1: speed, pan: turn}
     times = [v / settings[120 + i] for i, v in speeds.items() if settings.get(120 + i, 0) > 0]
     return max(times, default=0.0)
-
-
-def stop_time(settings: dict[int, float], pan: int) -> float:
-    """Seconds the slowest axis takes to stop from its max rate at its acceleration, from the
-    device's settings ($110.., $120..); DEFAULT_STOP_TIME where they are not known."""
-    times = [
-        settings[110 + i] / 60.0 / settings[120 + i]
-        for i in (0, 1, pan)
-        if settings.get(110 + i, 0) > 0 and settings.get(120 + i, 0) > 0
-    ]
-    return max(times) if times else DEFAULT_STOP_TIME
 
 
 def warnings(

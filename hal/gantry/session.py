@@ -60,9 +60,11 @@ log = logging.getLogger(__name__)
 _POLL = 0.01
 #: Seconds a stop waits for a status report at a time.
 _STOP_POLL = 0.1
-#: Seconds a stop may take past the slowest deceleration and the trailing lines' motion before
-#: it escalates, and as long again before it gives up.
+#: Seconds a stopping head may report motion without moving before the stop escalates, and as
+#: long again before it gives up.
 STOP_TIMEOUT = 1.0
+#: Silence, in answer_timeouts, after which a stop soft-resets a device that raised no alarm.
+SILENT_RESET = 3
 #: Seconds a stream may wait for the planner's queue to move before HalTimeout, and for a status
 #: report at a time while it waits.
 QUEUE_STALL = 2.0
@@ -154,11 +156,6 @@ class GrblSession:
     @property
     def machine_settings(self) -> dict[int, float]:
         return self.link.machine_settings
-
-    @property
-    def stop_time(self) -> float:
-        """Seconds the slowest axis takes to stop from its max rate ($110.., $120..)."""
-        return requirements.stop_time(self.machine_settings, self.pan_index)
 
     def stats(self, **backend: object) -> GantryStats:
         """The session's counts as one value, with the backend's own (``backend``)."""
@@ -365,10 +362,11 @@ class GrblSession:
     def _unstick(self) -> bool:
         """The oldest line has gone unanswered for answer_timeout with the device at rest and
         answering status queries. A cycle start first (it wakes GRBL 1.1 left deaf by a jog
-        cancel; the waiting line then runs); where no answer comes and lines that could not be
-        read came since the line went out, its answer was one of them: the lines in flight are
-        taken as answered; else a soft reset, and the fault recorded. Whether it was settled
-        without a reset."""
+        cancel; the waiting line then runs); where no answer comes and as many lines that may
+        have been answers could not be read since the last time every line was answered
+        (link.answers_unread), their answers were those: the lines in flight are taken as
+        answered; else a soft reset, and the fault recorded. Whether it was settled without a
+        reset."""
         link, timeout = self.link, self.config.serial.answer_timeout
         with link.cond:
             if not link.pending:
@@ -390,7 +388,9 @@ class GrblSession:
             self.tally.add("deaf_recoveries")
             log.warning("gantry: the device took lines again after a cycle start")
             return True
-        if link.unreadable_since(since):
+        with link.cond:
+            owed = len(link.pending)
+        if 0 < owed <= link.answers_unread():
             count = link.give_up_answers()
             self.tally.add("lost_answers", count)
             log.warning(
@@ -417,24 +417,25 @@ class GrblSession:
         has been soft-reset (which stops the steppers at once and voids every line in flight).
 
         One cancel (:meth:`_cancel`); trailing lines run out. A held cycle (Hold:0) is soft-reset
-        once stopped. A device silent for answer_timeout is soft-reset (after the alarm pause);
-        one at rest that takes no lines is woken (:meth:`_unstick`). If the head has not stopped
-        STOP_TIMEOUT after any deceleration and the trailing lines would have ended, a cancel of
-        its own goes to a jog that began after the last one's hold ended; after as long again, a
-        soft reset, the fault recorded. HalTimeout where not even that gets an answer."""
+        once stopped. A device in ALARM:1 or 2 is soft-reset after the firmware's alarm pause; one
+        silent for SILENT_RESET answer_timeouts likewise (it cannot be confirmed stopped; what it
+        holds ends within the queue limit anyway, and a device merely slow to answer would raise
+        ALARM:3 at a reset). One at rest that takes no lines is woken (:meth:`_unstick`). A head
+        whose reported position has not changed for STOP_TIMEOUT while it still reports motion
+        gets a cancel of its own, where the last one's hold is over, then after as long again a
+        soft reset, the fault recorded (a stalled axis: the position may be lost). HalTimeout
+        where not even that gets an answer."""
         link, serial = self.link, self.config.serial
-        jog = self.config.motion.control_dt / self.config.motion.jogs_per_step
-        patience = self.stop_time + serial.lines_in_flight * jog + STOP_TIMEOUT
         self._cancel(reason)
         started = time.monotonic()
-        deadline, escalated = started + patience, False
+        moved, where, escalated = started, None, False
         while True:
             status = None
             with contextlib.suppress(HalTimeout):
                 status = link.poll(_STOP_POLL, faults=False)
             now = time.monotonic()
             if status is None:
-                quiet = now - max(link.last_line, started) >= serial.answer_timeout
+                quiet = now - max(link.last_line, started) >= SILENT_RESET * serial.answer_timeout
                 if link.critical_since is not None or quiet:
                     self._reset_to_stop("it sends nothing, not even a status report")
                     return
@@ -455,19 +456,20 @@ class GrblSession:
                 return
             if status.state == "Run":
                 self._cancel(reason)  # a feed hold: a jog cancel does nothing to a cycle
-            if now > deadline:
+            if status.mpos != where:
+                moved, where = now, status.mpos
+            if now - moved > STOP_TIMEOUT:
                 if not escalated:
-                    escalated, deadline = True, now + patience
+                    escalated, moved = True, now
                     self._cancel(reason)  # only if the last cancel's hold is over
                     continue
-                self._reset_to_stop(
-                    f"it did not stop (state {state}) within {2 * patience:.1f} s of a jog cancel"
-                )
+                stalled = 2 * STOP_TIMEOUT
+                self._reset_to_stop(f"the head reports {state} but has not moved for {stalled:g} s")
                 self.fail(
                     HalFault(
-                        f"the gantry on {self.port} did not report stopping (state {state}) "
-                        f"within {2 * patience:.1f} s of a jog cancel; it was soft-reset, which "
-                        "stops the steppers at once: its position may be lost, home it ($H)"
+                        f"the gantry on {self.port} reports {state} but its head has not moved for "
+                        f"{stalled:g} s after a jog cancel (a stalled axis?); it was soft-reset, "
+                        "which stops the steppers at once: its position may be lost, home it ($H)"
                     )
                 )
                 return
