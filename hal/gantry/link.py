@@ -46,13 +46,9 @@ log = logging.getLogger(__name__)
 POLL = 0.01
 #: Seconds without a line from the device after its reset banner before going on.
 QUIET = 0.1
-#: Seconds a homing cycle at connect may take.
-HOMING_TIMEOUT = 60.0
 #: Seconds past a deadline that a wait gives the reader thread to take in what the device has
 #: sent; a reader that stays behind for longer is an error of its own.
 READER_GRACE = 5.0
-#: Alarms after which the machine's position is lost: only homing makes it trustworthy again.
-POSITION_LOST_ALARMS = frozenset({1, 3, 6, 7, 8, 9, 10, 11})
 #: Soft resets sent, banner_timeout / RESET_TRIES apart, before a device is given up as silent.
 RESET_TRIES = 3
 #: Status reports that cannot be read, in a row, that make a fault: one is line noise.
@@ -178,97 +174,29 @@ class GrblLink:
         with contextlib.suppress(serial.SerialException, OSError):
             self._serial.close()
 
-    # Bringing the device up.
-    def start(self) -> protocol.Status:
-        """Soft-reset the device to learn its state; its first status report."""
-        s = self.settings
-        self.write(protocol.SOFT_RESET)
-        self.wait(
-            lambda: self._banners > 0,
-            s.banner_timeout,
-            f"no GRBL banner from {self.port} within {s.banner_timeout:g} s of a soft "
-            f"reset: is a GRBL device at {s.baud} baud on this port?",
-        )
-        # Let the reset's output (ALARM:3, messages, a banner that crossed our reset) settle.
-        self._settle()
-        with self.cond:  # answers to lines sent before we came are not ours
-            self._void_lines()
-        status = self.poll()
-        if status.mpos is None:
-            raise HalFault(
-                "the device reports work positions (WPos) without a work offset: set $10=1 "
-                "so that its status reports give machine positions (MPos)"
-            )
-        self.axes = len(status.mpos)
-        return status
+    # Bringing the device up (bringup.py).
+    @property
+    def banners(self) -> int:
+        """Banners the device has sent since the link opened."""
+        return self._banners
 
-    def leave_start_alarm(self) -> None:
-        """Out of the Alarm state found at connect, only as ``on_alarm_at_start`` says: a lost
-        position or a lock of unknown cause needs homing; "unlock" unlocks only the latter, with
-        a warning."""
-        action = self.settings.on_alarm_at_start
-        seen = ", ".join(f"ALARM:{c} ({protocol.alarm_meaning(c)})" for c in self.alarms) or (
-            "no ALARM line since we connected: locked at power-up with homing enabled, or by an "
-            "alarm before a reset (GRBL does not repeat an alarm's cause after a reset: an "
-            "ALARM:3 of an earlier session loses the position too)"
-        )
-        lost = POSITION_LOST_ALARMS.intersection(self.alarms)
-        if action == "refuse" or (action == "unlock" and lost):
-            if lost:
-                why = "its position is lost, so it must be homed"
-            else:
-                why = "its position is unknown, so it needs homing; nothing is unlocked"
-            raise HalFault(
-                f"the gantry on {self.port} is in Alarm at connect: {seen}; {why} unless "
-                "configured. Check the machine, then home ($H) it yourself, or set "
-                'serial.on_alarm_at_start = "home" in the gantry config (sagabot transfer '
-                "--on-alarm home)"
-                + ("." if lost else '; "unlock" ($X, --on-alarm unlock) if you know where it is.')
-            )
-        log.warning("gantry in Alarm at connect (%s): %s as configured", seen, action)
-        if action == "unlock" and not self.alarms:
-            log.warning(
-                "gantry: unlocking a lock of unknown cause: the machine position is unknown, "
-                "and the soft limits are only as good as where the head really is; home it if "
-                "unsure"
-            )
-        if action == "home":
-            self.send(b"$H\n")
-            try:
-                self.wait_answered(timeout=HOMING_TIMEOUT)
-            except BaseException:
-                self.write(protocol.SOFT_RESET)  # a feed hold does not stop a homing cycle
-                raise
-        else:
-            self.send(b"$X\n")
-            self.wait_answered(timeout=self.settings.answer_timeout)
-        if self.poll().state == "Alarm":
-            codes = ", ".join(f"ALARM:{c}" for c in self.alarms) or "no alarm code"
-            raise HalFault(f"the gantry stayed in Alarm after {action} ({codes} seen)")
-
-    def read_settings(self) -> None:
-        """``$$`` and ``$I``: the device's settings, and its RX buffer, planner and axes, which
-        character counting then uses."""
-        timeout = self.settings.answer_timeout
-        self.send(b"$$\n")
-        self.wait_answered(timeout=timeout)
+    def messages(self) -> list[str]:
+        """The ``[...]`` lines the device sent while connecting, since the last call: a copy."""
         with self.cond:
+            taken = list(self._messages)
             self._messages.clear()
-        self.send(b"$I\n")
-        self.wait_answered(timeout=timeout)
-        try:
-            self.build = protocol.parse_build_info(self._messages)
-        except ValueError as error:
-            raise HalFault(f"the gantry on {self.port}: {error}") from error
-        rx = self.build.rx_buffer
-        if rx is not None and rx != self.settings.rx_buffer:
-            log.info(
-                f"gantry: the device's RX buffer is {rx} bytes ($I), not serial.rx_buffer = "
-                f"{self.settings.rx_buffer}: using the device's"
-            )
-        if rx is not None:
-            with self.cond:
-                self._counter = protocol.CharacterCounter(rx)
+            return taken
+
+    def void_lines(self) -> None:
+        """No line is in flight (what the device answers for lines sent before we came is not
+        ours)."""
+        with self.cond:
+            self._void_lines()
+
+    def use_rx_buffer(self, size: int) -> None:
+        """Count characters against an RX buffer of ``size`` bytes (what ``$I`` told)."""
+        with self.cond:
+            self._counter = protocol.CharacterCounter(size)
 
     def connected(self) -> None:
         """The connection is up: from now on a banner and an answer with no line in flight are
@@ -613,7 +541,7 @@ class GrblLink:
             except HalFault:
                 break
         if tries > 1 and self._banners > banners:
-            self._settle()  # the banner of an earlier try may follow: it is ours too
+            self.settle()  # the banner of an earlier try may follow: it is ours too
         with self.cond:
             self.resetting = False
             if self._banners == banners:
@@ -636,7 +564,8 @@ class GrblLink:
                     return
                 self.cond.wait(min(left, _WAIT_SLICE))
 
-    def _settle(self) -> None:
+    def settle(self) -> None:
+        """Until the device has said nothing for QUIET seconds (banner_timeout at most)."""
         deadline = time.monotonic() + self.settings.banner_timeout
         while time.monotonic() - self.last_line < QUIET and time.monotonic() < deadline:
             time.sleep(POLL)

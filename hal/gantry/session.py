@@ -47,7 +47,8 @@ import time
 import numpy as np
 
 from sagabot.hal.api import HalFault, HalTimeout
-from sagabot.hal.gantry import protocol, requirements
+from sagabot.hal.gantry import protocol
+from sagabot.hal.gantry.bringup import bring_up
 from sagabot.hal.gantry.config import GantryConfig
 from sagabot.hal.gantry.link import GrblLink
 from sagabot.hal.gantry.planner import PlannerQueue
@@ -130,22 +131,10 @@ class GrblSession:
             on_answer=self._answered,
         )
         try:
-            self._connect()
+            self.pan_index = bring_up(self.link, config)
         except BaseException:
             self.link.close()
             raise
-
-    # Bringing the device up.
-    def _connect(self) -> None:
-        """Soft-reset to learn the device's state, check its axes, unlock or home only as
-        configured, read its settings."""
-        link = self.link
-        link.start()
-        requirements.check_axes(link.axes, self.config, self.port)
-        if link.status.state == "Alarm":
-            link.leave_start_alarm()
-        link.read_settings()
-        self.pan_index = requirements.pan_index(link.build, self.config, self.port)
 
     def connected(self) -> None:
         """The connection is up: the watchdog watches from now on."""
