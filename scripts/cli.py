@@ -659,9 +659,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     transfer.set_defaults(run=_transfer)
 
-    from sagabot.hal.emulator.machine import AXIS_MODES
     from sagabot.hal.emulator.mjpeg import DEFAULT_FPS
     from sagabot.hal.emulator.options import FAULT_KEYS
+    from sagabot.hal.emulator.settings import AXIS_MODES
     from sagabot.hal.gantry.calibration import RIG_TILE
 
     emulate = commands.add_parser(

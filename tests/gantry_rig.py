@@ -7,8 +7,9 @@ import contextlib
 import time
 
 from sagabot.hal.emulator.camera import EmulatedCamera
-from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.emulator.faults import Faults
 from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.emulator.settings import MachineSettings
 from sagabot.hal.gantry.backend import GantryBackend
 from sagabot.hal.gantry.config import GantryConfig
 from sagabot.hal.gantry.framegrab import FrameGrabber

@@ -9,9 +9,10 @@ import pytest
 import serial
 
 from sagabot.hal.emulator import machine as machine_module
-from sagabot.hal.emulator.machine import Faults, MachineSettings
+from sagabot.hal.emulator.faults import Faults
 from sagabot.hal.emulator.options import machine_settings, parse_faults
 from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.emulator.settings import MachineSettings
 from sagabot.hal.gantry.config import GantryConfig, MappingParams, SerialParams, TravelParams
 from sagabot.hal.gantry.protocol import (
     BAUD,

@@ -13,7 +13,7 @@ import serial
 
 from sagabot.hal.api import HalError, HalFault, HalTimeout
 from sagabot.hal.conformance import BackendConformance
-from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.emulator.settings import MachineSettings
 from sagabot.hal.gantry.backend import GantryBackend
 from sagabot.hal.gantry.calibration import Calibration
 from sagabot.hal.gantry.config import SerialParams

@@ -7,13 +7,9 @@ import math
 
 import pytest
 
-from sagabot.hal.emulator.machine import (
-    AXIS_DEFAULTS,
-    ROTARY,
-    Faults,
-    GrblMachine,
-    MachineSettings,
-)
+from sagabot.hal.emulator.faults import Faults
+from sagabot.hal.emulator.machine import GrblMachine
+from sagabot.hal.emulator.settings import AXIS_DEFAULTS, ROTARY, MachineSettings
 from sagabot.hal.gantry.protocol import (
     CYCLE_START,
     FEED_HOLD,

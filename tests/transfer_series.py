@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sagabot.evolution.transfer import transfer
-from sagabot.hal.emulator.machine import MachineSettings
+from sagabot.hal.emulator.settings import MachineSettings
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry
 
 EVOLVED = Path(__file__).resolve().parent.parent / "examples" / "evolved"

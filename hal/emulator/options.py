@@ -11,7 +11,8 @@ import dataclasses
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-from sagabot.hal.emulator.machine import PAN_AXIS, Faults, MachineSettings
+from sagabot.hal.emulator.faults import Faults
+from sagabot.hal.emulator.settings import PAN_AXIS, MachineSettings
 
 if TYPE_CHECKING:
     from sagabot.hal.gantry.config import GantryConfig

@@ -19,7 +19,9 @@ import threading
 import time
 import tty
 
-from sagabot.hal.emulator.machine import LOG_LENGTH, Faults, GrblMachine, MachineSettings
+from sagabot.hal.emulator.faults import Faults
+from sagabot.hal.emulator.machine import LOG_LENGTH, GrblMachine
+from sagabot.hal.emulator.settings import MachineSettings
 
 #: The longest the thread sleeps between advancing the machine, seconds: what waits on motion
 #: (an answer held back by a full planner, the end of a jog cancel) comes at most this late.

@@ -17,9 +17,10 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from sagabot.hal.emulator.camera import EmulatedCamera
+from sagabot.hal.emulator.faults import Faults
 from sagabot.hal.emulator.firmware import PAN_ON_Z, FirmwareGantry
-from sagabot.hal.emulator.machine import Faults, MachineSettings
 from sagabot.hal.emulator.pty import GrblEmulator
+from sagabot.hal.emulator.settings import MachineSettings
 from sagabot.hal.gantry.calibration import Calibration
 from sagabot.hal.gantry.config import GantryConfig
 
