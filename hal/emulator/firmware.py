@@ -43,7 +43,7 @@ START_TIMEOUT = 10.0
 _TAIL_POLL = 0.005
 #: socat's dumps of what the client sends to the firmware, and of what the firmware sends back.
 TO_FIRMWARE, FROM_FIRMWARE = "to_firmware.raw", "from_firmware.raw"
-#: How many real-time bytes, lines and reports each log keeps.
+#: How many real-time bytes and lines each log keeps.
 LOG_LENGTH = 100_000
 _REALTIME = frozenset(b"?!~\x18\x85")
 #: Seconds of a report in Jog or Run with the steppers still that mark grbl-sim's stepper freeze:
@@ -170,7 +170,9 @@ class FirmwareGantry:
         new temporary folder by default, removed on close).
 
     ``port`` is the terminal a client opens; ``position`` the head's position from the step
-    file; ``track`` every position with the wall-clock time it was read.
+    file (and the firmware's own reports); ``track`` every position with the wall-clock time it
+    was read; ``realtime`` and ``said`` the client's real-time bytes and the firmware's lines,
+    from socat's dumps.
 
     Raises:
       FirmwareError: socat or grbl-sim cannot be started, or the firmware does not take the
@@ -200,10 +202,7 @@ class FirmwareGantry:
         self._last_change: float | None = None
         self.track: list[tuple[float, float, float, float]] = []
         self._realtime: list[tuple[float, bytes]] = []
-        self._reports: list[tuple[float, str]] = []
-        self._sent: list[str] = []
         self._said: list[tuple[float, str]] = []
-        self._line = b""
         self.run_started: float | None = None
         #: When grbl-sim's stepper freeze was seen (the simulator's own fault: a report in Jog
         #: or Run with the steppers still for FREEZE seconds), or None; a restart clears it.
@@ -385,29 +384,11 @@ class FirmwareGantry:
             return self._last_change
 
     @property
-    def moving(self) -> bool:
-        """Whether the position changed within the last 0.1 s."""
-        last = self.last_moving
-        return last is not None and time.monotonic() - last < 0.1
-
-    @property
     def realtime(self) -> list[tuple[float, bytes]]:
         """(time.monotonic() when read, byte) of each real-time byte the client sent (``?``,
         ``!``, ``~``, 0x18, 0x85), oldest first: a copy."""
         with self._lock:
             return list(self._realtime)
-
-    @property
-    def reports(self) -> list[tuple[float, str]]:
-        """(time.monotonic() when read, line) of each status report the firmware sent: a copy."""
-        with self._lock:
-            return list(self._reports)
-
-    @property
-    def sent_lines(self) -> list[str]:
-        """Each line the client sent, oldest first: a copy."""
-        with self._lock:
-            return list(self._sent)
 
     @property
     def said(self) -> list[tuple[float, str]]:
@@ -420,7 +401,7 @@ class FirmwareGantry:
         """Read the step file and socat's dumps of both directions as they are written."""
         tails = [
             (self.step_file, self._take_step_line, b"\n"),
-            (self.folder / f"{TO_FIRMWARE}.{self._generation}", self._take_sent, None),
+            (self.folder / f"{TO_FIRMWARE}.{self._generation}", self._take_realtime, None),
             (self.folder / f"{FROM_FIRMWARE}.{self._generation}", self._take_said, b"\n"),
         ]
         files: dict[Path, object] = {}
@@ -470,18 +451,11 @@ class FirmwareGantry:
         with self._lock:
             self._moved(units, now)
 
-    def _take_sent(self, data: bytes, now: float) -> None:
+    def _take_realtime(self, data: bytes, now: float) -> None:
+        """What the client sent: its real-time bytes are logged (no line holds one)."""
         with self._lock:
-            for byte in data:
-                if byte in _REALTIME:
-                    self._realtime.append((now, bytes([byte])))
-                elif byte in b"\r\n":
-                    if self._line:
-                        self._sent.append(self._line.decode(errors="replace"))
-                    self._line = b""
-                else:
-                    self._line += bytes([byte])
-            del self._realtime[:-LOG_LENGTH], self._sent[:-LOG_LENGTH]
+            self._realtime += [(now, bytes([byte])) for byte in data if byte in _REALTIME]
+            del self._realtime[:-LOG_LENGTH]
 
     def _take_said(self, line: bytes, now: float) -> None:
         text = line.strip().decode(errors="replace")
@@ -492,8 +466,6 @@ class FirmwareGantry:
             del self._said[:-LOG_LENGTH]
             if not (text.startswith("<") and text.endswith(">")):
                 return
-            self._reports.append((now, text))
-            del self._reports[:-LOG_LENGTH]
             try:
                 report = parse_status(text)
             except ValueError:

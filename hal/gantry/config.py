@@ -23,11 +23,11 @@ from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_R
 
 #: What to do when the device is in Alarm state at connect (after power-up with homing on).
 STARTUP_ACTIONS = ("refuse", "unlock", "home")
-#: The watchdog stops the motion within this of the end of the last step's sends, seconds, on a
-#: machine that keeps up and decelerates from the robot's top speed within STOPPING_MARGIN (the
-#: backend warns at connect where its $120.. make that longer: tests/stop_timing.py measures it).
-WATCHDOG_LIMIT = 0.2
-#: Time left after the watchdog fires for the jog cancel to arrive and the head to decelerate.
+#: The longest motion.watchdog, seconds: the jog cancel goes out within this of the end of the
+#: last step's sends.
+WATCHDOG_MAX = 0.15
+#: A deceleration from the robot's top speed longer than this, seconds, is warned of at connect
+#: ($120..): the head would go on well past the cancel.
 STOPPING_MARGIN = 0.05
 #: Tolerance of the soft-limit checks on targets rounded to the 0.001 mm GRBL is sent.
 LIMIT_SLACK_MM = 0.002
@@ -135,11 +135,14 @@ class MotionParams:
     """Seconds per control timestep, paced by the wall clock (the simulator's)."""
     jogs_per_step: int = 4
     """Incremental jogs one control timestep is cut into (each control_dt / jogs_per_step)."""
-    watchdog: float = 0.15
+    watchdog: float = WATCHDOG_MAX
     """Seconds without a new step's jogs after the last ones were sent, after which the jog is
-    cancelled; with the cancel's deceleration, motion stops within WATCHDOG_LIMIT (0.2 s) of
-    those sends on a machine that keeps up. On one that lags, jog lines still in the device run
-    after the cancel (GRBL 1.1) and are cancelled in turn, later."""
+    cancelled (at most WATCHDOG_MAX). The head then stops as the firmware stops it: GRBL 1.1h
+    runs the step segments it has prepared (up to 50 ms of motion) and decelerates. Measured on
+    GRBL 1.1h itself (grbl-sim, at a third to two thirds of real time, its head still working
+    through its queue): at rest 0.36 to 0.89 s (median 0.48) after the last line, 2.1 to 2.7 mm
+    past where the cancel found it (tests/stop_timing.py); a machine that keeps up has usually
+    run out of jogs by then."""
     queue_ahead: float = 0.03
     """Seconds of the last timestep's motion still queued in the machine when step() returns:
     the next timestep's jogs arrive before it runs out, so that the planner does not plan a
@@ -230,12 +233,12 @@ def _check(c: GantryConfig) -> None:
         problems.append(("motion.control_dt", f"must be > 0 seconds, got {mo.control_dt}"))
     if mo.jogs_per_step < 1:
         problems.append(("motion.jogs_per_step", f"must be >= 1, got {mo.jogs_per_step}"))
-    if not 0 < mo.watchdog <= WATCHDOG_LIMIT - STOPPING_MARGIN:
+    if not 0 < mo.watchdog <= WATCHDOG_MAX:
         problems.append(
             (
                 "motion.watchdog",
-                f"must be in (0, {WATCHDOG_LIMIT - STOPPING_MARGIN:g}] seconds so that motion "
-                f"stops within {WATCHDOG_LIMIT:g} s of the last step's jogs, got {mo.watchdog}",
+                f"must be in (0, {WATCHDOG_MAX:g}] seconds, the longest a stopped controller's "
+                f"head goes on before its jog is cancelled, got {mo.watchdog}",
             )
         )
     if not 0 <= mo.queue_ahead < mo.control_dt:

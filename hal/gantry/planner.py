@@ -50,7 +50,7 @@ class PlannerQueue:
 
     def answered(self) -> None:
         """The oldest line in flight was answered: planned (ok), or refused (its block never
-        runs, which :meth:`at_rest` then settles)."""
+        runs, which :meth:`idle` then settles)."""
         if self._in_flight:
             target = self._in_flight.popleft()
             if target is not None:
@@ -69,12 +69,14 @@ class PlannerQueue:
         for _ in range(on):
             self._start = self._planned.popleft()
 
-    def at_rest(self, position: np.ndarray) -> None:
-        """The head is at rest at ``position`` with nothing in flight (after a stop, a reset, or
-        the queue run dry): nothing is queued."""
+    def idle(self, position: np.ndarray, in_flight: int) -> None:
+        """The device reports Idle (or Alarm) at ``position`` with ``in_flight`` lines still
+        unanswered: its planner is empty (the queue ran dry, a cancel or a reset flushed it),
+        and only the newest lines sent can still be answered (a reset voids the rest)."""
         self._start = np.asarray(position, dtype=np.float64).copy()
         self._planned.clear()
-        self._in_flight.clear()
+        while len(self._in_flight) > in_flight:
+            self._in_flight.popleft()
 
 
 def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

@@ -9,7 +9,7 @@ import math
 
 from sagabot.hal.api import HalFault
 from sagabot.hal.gantry import protocol
-from sagabot.hal.gantry.config import STOPPING_MARGIN, WATCHDOG_LIMIT, GantryConfig
+from sagabot.hal.gantry.config import STOPPING_MARGIN, GantryConfig
 from sagabot.model.params import WorldParams
 
 
@@ -113,11 +113,11 @@ def warnings(
         )
     decel = top_speed_stop(settings, config, world, pan)
     if decel > STOPPING_MARGIN:
-        stopped = config.motion.watchdog + decel
         said.append(
-            f"gantry: the head takes {decel:.3f} s to stop from the robot's top speed at the "
-            f"machine's accelerations ($120..): the watchdog stops it {stopped:.2f} s after "
-            f"the last step's jogs, not within {WATCHDOG_LIMIT:g} s"
+            f"gantry: the head takes {decel:.3f} s to decelerate from the robot's top speed at "
+            f"the machine's accelerations ($120..), more than {STOPPING_MARGIN:g} s: after the "
+            f"watchdog's cancel ({config.motion.watchdog:g} s after the last step's jogs) it "
+            "goes on that much longer"
         )
     travel = config.travel
     for axis, key, (low, high) in (("x", 130, travel.x), ("y", 131, travel.y)):

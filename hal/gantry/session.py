@@ -11,20 +11,21 @@ The stop sequence:
   out of Jog after it. A jog that GRBL runs as a cycle (Run) ignores a cancel and is held (``!``)
   instead, and the hold soft-reset once the head has stopped (no alarm, position kept).
 * **Trailing lines run.** Lines still in the device's RX buffer at a cancel are parsed after it
-  and run as new jogs (gnea/grbl#95). They are let finish; ``serial.lines_in_flight`` bounds them.
-  A cancel of its own goes to one only once the stop has run out of patience and a report has
-  shown the first cancel over.
+  and run as new jogs (gnea/grbl#95). They are let finish; ``serial.lines_in_flight`` bounds them,
+  and the planner's queue is kept below the planner's size (planner.py), so that no line waits
+  in the parser with a target fixed at the end of a queue the cancel flushes.
 * **At rest** means a status report received after the last line was answered shows Idle (or
   Alarm), no line in flight: a report is made when ``?`` is handled, which can be before lines
   ahead of it are parsed.
 * **A device that takes no lines** (at rest, answering ``?``, a line unanswered for
   answer_timeout) gets a cycle start (``~``) first, which clears the suspend above and lets the
-  waiting line run; where the line's answer was a line that could not be read, the line is taken
-  as answered; only then a soft reset (the fault recorded).
-* **Silence and alarms.** A device that answers nothing (GRBL after ALARM:1 or 2) is soft-reset,
-  after the firmware's 500 ms alarm pause, in which a reset is discarded (link.py). A head that
-  has not stopped when the stop runs out of patience is soft-reset (the fault recorded: the
-  position may be lost).
+  waiting line run; where its answer may have been a line that could not be read, the line is
+  taken as answered; only then a soft reset (the fault recorded).
+* **Silence and alarms.** A device in ALARM:1 or 2 (it answers nothing, not even ``?``) is
+  soft-reset after the firmware's alarm pause, in which a reset is discarded (link.py); one that
+  sends nothing for SILENT_RESET answer timeouts likewise. A stopping head that reports motion
+  but has not moved for STOP_TIMEOUT gets a cancel of its own (where the first one's hold is
+  over), then a soft reset (the fault recorded: the position may be lost).
 
 The watchdog (watchdog.py's rule, this module's thread) cancels the jog when no new step's jogs
 follow the last ones for ``motion.watchdog`` seconds, and never inside a step; it then asks for
@@ -280,8 +281,8 @@ class GrblSession:
         mpos = status.mpos
         if mpos is not None and len(mpos) > self.pan_index:
             position = np.array([mpos[0], mpos[1], mpos[self.pan_index]])
-            if status.state in _AT_REST and not self.link.pending:
-                self._planner.at_rest(position)
+            if status.state in _AT_REST:
+                self._planner.idle(position, len(self.link.pending))
             else:
                 self._planner.measured(position)
         if status.state != "Jog":

@@ -4,12 +4,14 @@ controller pauses longer than the watchdog, ALARM:2 and ALARM:3, and the watchdo
 
 grbl-sim runs at a third to two thirds of real time and has faults of its own (garbled bytes,
 output that sits for up to a second, ../shared/peers/README.md): these tests assert outcomes
-(steps done, devices that still take lines, clean and prompt closes) and record times, which
-``python -m tests.firmware.figures`` prints for the docs."""
+(steps done, devices that still take lines, clean and prompt closes) and print the times they
+record (``pytest -s tests/firmware``); ``python -m tests.stop_timing`` measures the stops for the
+docs."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import re
@@ -103,8 +105,9 @@ def test_transfers_of_the_evolved_controller_run_all_100_steps(device, tmp_path)
             return summary
 
         for i in range(3):
-            attempt = lambda i=i: transfer(tmp_path / f"t{i}")  # noqa: E731
-            summaries.append(surviving_freezes(r, attempt, freezes))
+            summaries.append(
+                surviving_freezes(r, functools.partial(transfer, tmp_path / f"t{i}"), freezes)
+            )
     print(f"{kind}: grbl-sim's stepper freeze met {len(freezes)} times")
     for s in summaries:
         print(
@@ -142,9 +145,13 @@ def test_pauses_longer_than_the_watchdog_never_leave_the_device_deaf(device, tmp
                         moved.append(_travel_after(r, cancels[0]))
                 stats = robot.stats
             assert stats.watchdog_trips >= 10
-            assert stats.deaf_recoveries == 0 and stats.lost_answers == 0
-            woken = [b for t, b in r.realtime() if t > connected and b in (CYCLE_START, SOFT_RESET)]
-            assert woken == []  # never deaf: no cycle start, no reset was needed
+            # Never deaf: no cycle start woke it and no reset was needed. (An ok garbled by line
+            # noise leaves a line owed: the cycle start that rules deafness out is sent, then the
+            # line is taken as answered, lost_answers.)
+            assert stats.deaf_recoveries == 0
+            sent = [b for t, b in r.realtime() if t > connected]
+            assert SOFT_RESET not in sent
+            assert sent.count(CYCLE_START) == stats.lost_answers
             return times, moved
 
         for _session in range(7):
