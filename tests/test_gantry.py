@@ -674,10 +674,10 @@ def test_machine_settings_that_cannot_keep_up_are_reported(caplog):
     assert any(
         "$120 (X acceleration) is 300 mm/s^2 but the controller needs 450" in w for w in warnings
     ), warnings
-    # 45 mm/s at 300 mm/s^2: 0.15 s to stop, after the watchdog's 0.15 s.
-    assert any(
-        "takes 0.150 s to stop" in w and "0.30 s after the last step's jogs" in w for w in warnings
-    ), warnings
+    # 45 mm/s at 300 mm/s^2: 0.15 s of deceleration after the watchdog's cancel.
+    assert any("takes 0.150 s to decelerate" in w and "more than 0.05 s" in w for w in warnings), (
+        warnings
+    )
     assert any(
         "$110 (X max rate) is 1800 mm/min but the controller needs 2700" in w for w in warnings
     ), warnings

@@ -120,15 +120,16 @@ def for_config(
 
 
 def peers_folder(repository: str | os.PathLike[str] | None = None) -> Path | None:
-    """The peers folder: ``$SAGABOT_PEERS``, else ``../shared/peers`` beside ``repository`` (the
-    checkout holding this package by default); None where neither holds grbl-sim's build
-    script."""
+    """The peers folder: ``$SAGABOT_PEERS``, else ``../shared/peers`` beside ``repository``
+    (by default the checkout holding this package, then the working directory); None where
+    none holds grbl-sim's build script."""
     given = os.environ.get(PEERS_ENV)
     if given:
         candidates = [Path(given)]
     else:
-        root = Path(repository) if repository else Path(__file__).resolve().parents[2]
-        candidates = [root.parent / "shared" / "peers"]
+        roots = [Path(repository)] if repository else [Path(__file__).resolve().parents[2]]
+        roots.append(Path.cwd())
+        candidates = [root.parent / "shared" / "peers" for root in roots]
     for folder in candidates:
         if (folder / "build-grbl-sim").is_file():
             return folder
@@ -253,6 +254,9 @@ class FirmwareGantry:
         # file of its own (-s), the line at the end of each motion sits in a buffer until the
         # next motion.
         program = f"stdbuf -i0 {self.executable} -n -t 1 -r {STEP_INTERVAL:g} -b {self.block_file}"
+        if shutil.which("setpriv"):
+            # grbl-sim goes on spinning a core when socat dies under it: let it die with socat.
+            program = f"setpriv --pdeathsig KILL {program}"
         command = [
             "socat",
             "-r",

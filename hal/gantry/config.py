@@ -140,7 +140,7 @@ class MotionParams:
     cancelled (at most WATCHDOG_MAX). The head then stops as the firmware stops it: GRBL 1.1h
     runs the step segments it has prepared (up to 50 ms of motion) and decelerates. Measured on
     GRBL 1.1h itself (grbl-sim, at a third to two thirds of real time, its head still working
-    through its queue): at rest 0.36 to 0.89 s (median 0.48) after the last line, 2.1 to 2.7 mm
+    through its queue): at rest 0.27 to 0.47 s (median 0.34) after the last line, 1.7 to 2.6 mm
     past where the cancel found it (tests/stop_timing.py); a machine that keeps up has usually
     run out of jogs by then."""
     queue_ahead: float = 0.03

@@ -6,6 +6,7 @@ clone) the firmware's half of each scenario is skipped, saying why; with
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -24,7 +25,7 @@ def _unavailable(why: str) -> None:
 @pytest.fixture(scope="session")
 def grbl_sim():
     """The path of grbl-sim's program, built once per run (about 15 s the first time)."""
-    peers = peers_folder()
+    peers = peers_folder(Path(__file__).resolve().parents[2])
     if peers is None:
         _unavailable(
             f"GRBL 1.1h (grbl-sim) is not at hand: no ../shared/peers beside this checkout and "
