@@ -67,7 +67,7 @@ def bench_crossover(
 
     Returns:
       ``{"length": length, "crossover_ms": {k: median ms for k in token_bits},
-      "reference_ms": median ms of ``lcs_table_reference`` over the parents' tokens,
+      "reference_ms": median ms of lcs_table_reference over the parents' tokens,
       "reference_token_bits": reference_token_bits}``. The reference fills the same n * m
       cells as the two LCS rows of one crossover do, so it is the crossover's cost without
       the bit-parallel algorithm.

@@ -46,8 +46,12 @@ class RunParams:
     """How many populations, for how long, from which seed."""
 
     populations: int = 1
+    """Independent populations, evolved side by side; population k draws from the k-th
+    stream spawned from ``seed``, whatever the number beside it."""
     generations: int = 100
+    """Generations evaluated, the random generation 0 among them (*paper*: 100)."""
     seed: int = 1
+    """The run's seed: every random draw of every population derives from it."""
 
     def __post_init__(self) -> None:
         for name in ("populations", "generations"):

@@ -24,7 +24,7 @@ from sagabot.hal.sim import SimBackend
 #: Groups the robots of an evaluation run in (``run_trial``): with more than one, a group's
 #: physics steps in the background while the next group's sensors are read and its networks
 #: step. One: on this project's two busy cores two groups measured some 5% slower than all the
-#: robots stepped at once (README, Throughput); ``sagabot bench evaluation`` times both.
+#: robots stepped at once (docs/results/benchmarks.md); ``sagabot bench evaluation`` times both.
 GROUPS = 1
 
 

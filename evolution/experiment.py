@@ -86,7 +86,7 @@ def start_states(config: ExperimentConfig) -> list[PopulationState]:
 
 def refuse_existing_run(directory: str | Path) -> None:
     """Raise RunError if ``directory`` already holds a run, which a fresh run never overwrites:
-    :class:`Experiment` checks this, and a caller can too before it starts an executor."""
+    ``Experiment`` checks this, and a caller can too before it starts an executor."""
     directory = Path(directory)
     if (directory / CHECKPOINT).exists():
         raise RunError(

@@ -13,7 +13,7 @@ its time against the default's in the same round; it counts as cheaper only if i
 in every round, so that a burst of load on a busy machine cannot pick a setting.
 
 The trials are closed loop, so a setting's robots drift from the reference's wherever a sensor
-reads differently; a setting "holds" when it is no further from the reference than today's
+reads differently; a setting "holds" when it is no further from the reference than the
 default on every measure.
 """
 
@@ -44,7 +44,7 @@ REFERENCE: dict[str, object] = {
 }
 #: Features that this model does not need (see ``model.params.DISABLE_FLAGS``).
 UNNEEDED = ("equality", "frictionloss", "filterparent", "clampctrl")
-#: Candidate settings by name: overrides of today's default :class:`WorldParams`.
+#: Candidate settings by name: overrides of the default ``WorldParams``.
 CANDIDATES: dict[str, dict[str, object]] = {
     "default": {},
     "flags off": {"disabled": UNNEEDED},
@@ -117,7 +117,8 @@ class SettingResult:
 
 
 def setting(overrides: Mapping[str, object], base: WorldParams | None = None) -> WorldParams:
-    """The world parameters of a candidate: ``base`` (today's default) under ``overrides``."""
+    """The world parameters of a candidate: ``base`` (``WorldParams()`` if None) under
+    ``overrides``."""
     return dataclasses.replace(base or WorldParams(), **overrides)
 
 

@@ -3,7 +3,7 @@ as in its Figure 4, a transfer's two trajectories and their distance, and a run'
 genotype length per generation.
 
 Each is drawn on its own matplotlib Figure (pyplot's global state is never touched) and saved
-atomically at :data:`DPI`.
+atomically at ``DPI``.
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ def draw_trajectories(
     robot_diameter: float = 2 * ROBOT_RADIUS,
     every: int = 1,
 ) -> None:
-    """Draw the arena and (T, 3) trajectories on ``ax`` as :func:`plot_trajectory` does
+    """Draw the arena and (T, 3) trajectories on ``ax`` as ``plot_trajectory`` does
     (arguments checked there)."""
     ax.add_patch(Circle((0.0, 0.0), arena_radius, fill=False, color="black", linewidth=2))
     colours = [f"C{k % 10}" for k in range(len(trajectories))]

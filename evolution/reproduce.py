@@ -46,10 +46,10 @@ EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
 #: ``genotype.initial_junk`` of the dense ablation: 0.55 of the 111 or so codons that are not unit
 #: markers junk leaves about 50 links.
 DENSE_JUNK = 0.55
-#: Our open choices that the README's "what mattered" names, each undone in an ablation of the
-#: fixed-height experiment (``--ablations``): the paper's unit gain of 1, every child made by
-#: crossover, and dense generation-0 networks (about 50 links where ours have about 17: the
-#: density of the README's first, failed trials).
+#: Our open choices that "What mattered" names (docs/concepts/model.md), each undone in an
+#: ablation of the fixed-height experiment (``--ablations``): a unit gain of 1, every
+#: child made by crossover, and dense generation-0 networks (about 50 links where ours have
+#: about 17).
 ABLATIONS: dict[str, dict[str, object]] = {
     "excitatory-gain-1": {"network.excitatory_weight": 1.0},
     "crossover-rate-1": {"saga.crossover_rate": 1.0},

@@ -69,7 +69,7 @@ def load_genotype(path: str | os.PathLike[str]) -> tuple[Genotype, ExperimentCon
 def save_controller(
     path: str | os.PathLike[str], eyes: Eyes, network: Network, **extra: object
 ) -> Path:
-    """Write a controller JSON (eyes, network and ``extra`` keys) that :func:`load_controller`
+    """Write a controller JSON (eyes, network and ``extra`` keys) that ``load_controller``
     reads back, atomically."""
     data = {**extra, "eyes": dataclasses.asdict(eyes), "network": network.to_dict()}
     return write_text(path, json.dumps(data, indent=1) + "\n")

@@ -2,13 +2,13 @@
 how an individual's trials make its fitness (the worst).
 
 E = sum_t exp(-s (|r(t)| / 18)^2), s = 16, r the robot's distance from the arena centre after
-each control timestep. A :class:`Task` holds the run's ``[trials]`` and ``[fitness]`` tables; the
+each control timestep. A ``Task`` holds the run's ``[trials]`` and ``[fitness]`` tables; the
 one trial loop (``sagabot.evolution.trial.run_trial``) takes it, as dm_control's environment
 takes its task, and every score in sagabot (evaluation, replay, transfer, ``sagabot trial``)
-comes from :meth:`Task.pose_scores`.
+comes from ``Task.pose_scores``.
 
 Every trial's random set-up (start pose, wall height, noise seed) is drawn up front from the
-caller's generator (:meth:`Task.draw`), so scores depend only on the controllers and those draws,
+caller's generator (``Task.draw``), so scores depend only on the controllers and those draws,
 never on how the robots are split into batches or workers.
 """
 
@@ -38,8 +38,8 @@ class FitnessParams:
     s: float = SCALE
     """*paper*: the scale factor of E."""
     normalised: bool = True
-    """Divide |r| by 18 first (see PAPER_NOTES.md); false: raw arena units, which score almost
-    nothing beyond half a unit from the centre."""
+    """Divide |r| by 18 first (docs/concepts/model.md, "Scoring: distances over 18"); false: raw
+    arena units, which score almost nothing beyond half a unit from the centre."""
 
     def __post_init__(self) -> None:
         if not (is_number(self.s) and self.s > 0):
@@ -58,9 +58,14 @@ class TrialParams:
     height uniformly from ``wall_range`` (the paper's generalisation experiments)."""
 
     trials: int = TRIALS
+    """Trials per individual, each from a fresh start; fitness is the worst (*paper*: 8)."""
     steps: int = STEPS
+    """Control timesteps per trial (*paper*: 100)."""
     wall_height: float | None = WALL_HEIGHT
+    """The wall's height, arena units, in [5, 40] (*paper*: 15), or "varying": each trial's
+    drawn uniformly from ``wall_range``."""
     wall_range: tuple[float, float] = WALL_HEIGHT_RANGE
+    """Low and high of the heights a "varying" trial draws from, within [5, 40]."""
 
     def __post_init__(self) -> None:
         for name in ("trials", "steps"):

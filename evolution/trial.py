@@ -1,15 +1,15 @@
 """The one trial loop: a controller of N robots on any HAL backend, step by step, watched by
 observers; and the one trace format.
 
-Evaluation, ``sagabot trial``, replay and transfer all run :func:`run_trial`. Each control
+Evaluation, ``sagabot trial``, replay and transfer all run ``run_trial``. Each control
 timestep: read the sensors, let the observers see them (a video frame is recorded here), drive
 with the controller's commands, step, read the pose and score it under the task. The robots may
 run in groups, pipelined: while one group's physics steps on a thread of its own (MuJoCo
 releases the GIL), the next group reads its sensors and its controller acts; each robot's
 trial is the same, bit for bit, for any number of groups. The
-:class:`TraceRecorder` observer keeps everything (poses, sensors, motors, scores and, for an
-evolved controller, every unit's activity) as a :class:`TrialTrace`; its CSV form
-(:data:`TRACE_COLUMNS` plus one column per unit) is the same wherever a trace is written.
+``TraceRecorder`` observer keeps everything (poses, sensors, motors, scores and, for an
+evolved controller, every unit's activity) as a ``TrialTrace``; its CSV form
+(``TRACE_COLUMNS`` plus one column per unit) is the same wherever a trace is written.
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ class TrialTrace:
         return trace_header(self.unit_names)
 
     def row(self, t: int, robot: int = 0) -> list[object]:
-        """Step ``t``'s (from 0) row of robot ``robot``'s trace CSV (:func:`trace_row`)."""
+        """Step ``t``'s (from 0) row of robot ``robot``'s trace CSV (``trace_row``)."""
         activity = None if self.activity is None else self.activity[t, robot]
         return trace_row(
             t,
@@ -167,7 +167,7 @@ def trace_row(
 
 
 class TraceRecorder(Observer):
-    """Keeps every step of the trial: :meth:`trace` is the trace so far (also of a trial that
+    """Keeps every step of the trial: ``trace`` is the trace so far (also of a trial that
     failed part-way).
 
     Args:
@@ -313,7 +313,7 @@ def run_trial(
     The robots get the controller's eyes, then rest at the draws' start poses, in their wall
     heights, with their noise seeds (``draws`` holds N = P x T trials). On any exception the
     backend has stopped its motors and the exception propagates; the observers keep what they
-    saw (a :class:`TraceRecorder` the steps done).
+    saw (a ``TraceRecorder`` the steps done).
 
     Args:
       backend: the N robots.

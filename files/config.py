@@ -5,17 +5,17 @@ head camera's calibration (``sagabot.hal.gantry.calibration``) are each a datacl
 dataclass is a table, a ``tuple[D, ...]`` of a dataclass an array of tables (``[[views]]``), any
 other field a key. Values are converted from the fields' type hints:
 
-=============================  ==================================================================
-``bool``                       true or false
-``int``                        an integer (not a boolean)
-``float``                      a finite number (an integer is taken as a float)
-``str``                        a string
-``tuple[float, float]`` ...    an array of that many values, each of its type
-``X | None``                   X, or the string that stands for None (``none=``, e.g. "varying")
-=============================  ==================================================================
+| type hint | the value in the file |
+| --- | --- |
+| ``bool`` | true or false |
+| ``int`` | an integer (not a boolean) |
+| ``float`` | a finite number (an integer is taken as a float) |
+| ``str`` | a string |
+| ``tuple[float, float]`` ... | an array of that many values, each of its type |
+| ``X`` or ``None`` | X, or the string that stands for None (``none=``, e.g. "varying") |
 
 A field with a default may be left out; one without is required. A field's metadata may hold a
-:class:`FieldHook` (``dataclasses.field(metadata=hook(...))``): the type its value has in the file
+``FieldHook`` (``dataclasses.field(metadata=hook(...))``): the type its value has in the file
 and the functions between the two (numpy arrays, say), or the file table its key lives in when
 that is not its dataclass's own.
 
@@ -83,7 +83,7 @@ def hook(
     write: Callable[[Any], Any] | None = None,
     table: str | None = None,
 ) -> dict[str, FieldHook]:
-    """A field's metadata: ``dataclasses.field(metadata=hook(...))`` (see :class:`FieldHook`)."""
+    """A field's metadata: ``dataclasses.field(metadata=hook(...))`` (see ``FieldHook``)."""
     return {_HOOK: FieldHook(file_type, read, write, table)}
 
 
@@ -334,7 +334,7 @@ def _read_table(cls: type[T], data: object, where: str, ctx: _Context) -> T:
 
 def to_table(obj: object, *, none: str | None = None) -> dict[str, Any]:
     """Plain data of a config dataclass, every key written out: what its file holds (tuples as
-    lists, None as ``none``); :func:`from_table` reads it back."""
+    lists, None as ``none``); ``from_table`` reads it back."""
     return _write_table(obj, none)
 
 

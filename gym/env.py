@@ -3,7 +3,7 @@
 The robot starts near the wall of a circular arena and should get to the centre and stay there:
 each step's reward is exp(-s (|r| / 18)^2) of its distance r from the centre after the step, so
 an episode's return is the paper's E (``sagabot.evolution.task``). Observations, actions and
-options: :mod:`sagabot.gym.spaces` and :mod:`sagabot.gym.options`. An episode is 100 control
+options: ``sagabot.gym.spaces`` and ``sagabot.gym.options``. An episode is 100 control
 timesteps (``steps``), then truncated; nothing terminates it.
 """
 
@@ -41,9 +41,14 @@ class ArenaCentreEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     Args:
       render_mode: None, "rgb_array" (``render()`` returns the latest frame, (size, size, 3)
         uint8 RGB, top view) or "human" (a window shows every step; needs a display).
-      start, wall_height, mount, accept, motor_noise, motion_noise: every episode's options
-        (``sagabot.gym.options.EpisodeOptions.of``); ``reset(options=...)`` overrides them for
-        one episode.
+      start: the start pose, or "near_wall" (the task's starts).
+      wall_height: a wall height, or (low, high) to draw one each episode.
+      mount: the eyes' mounting angle, radians.
+      accept: the eyes' acceptance angle, radians.
+      motor_noise: the world's motor noise amplitude.
+      motion_noise: the world's motion noise amplitude. These six are every episode's
+        options (``sagabot.gym.options.EpisodeOptions.of``);
+        ``reset(options=...)`` overrides them for one episode.
       steps: control timesteps per episode.
       fitness: the constants of E.
       render_size: the frames' side, pixels.

@@ -6,7 +6,7 @@ and ``reset(options=...)`` keys (that episode only; the next reset without them 
 defaults). ``noise_seed`` is a reset key only: it replays a trial whose noise seed was drawn
 elsewhere (``sagabot trial`` uses its own seed, evaluation a ``Task.draw``).
 
-Each robot's episode is one trial of :meth:`sagabot.evolution.task.Task.draw` from the robot's
+Each robot's episode is one trial of ``sagabot.evolution.task.Task.draw`` from the robot's
 own generator: its start near the wall, its wall height (where it varies), its noise seed, in that
 order. A given ``start`` or ``noise_seed`` replaces what was drawn; the draws are made all the same,
 so that given values do not shift the episodes that follow.
@@ -50,7 +50,7 @@ SEED_LIMIT = 2**62
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class EpisodeOptions:
-    """N robots' episode options, checked: build with :meth:`of`.
+    """N robots' episode options, checked: build with ``of``.
 
     Attributes:
       n: robots.
@@ -90,9 +90,12 @@ class EpisodeOptions:
             arena units and radians, each centre within 18 of the arena centre.
           wall_height: one height in [5, 40], or (low, high): drawn uniformly in that range for
             each robot and episode (``(5, 40)`` is the paper's varying-height experiment).
-          mount, accept: the eyes' mounting angle in [0, pi] and acceptance angle in
-            [pi/36, pi/2], radians: one for every robot or (n,) one each.
-          motor_noise, motion_noise: the world's noise amplitudes, in [0, 1].
+          mount: the eyes' mounting angle in [0, pi], radians: one for every robot or (n,)
+            one each.
+          accept: the eyes' acceptance angle in [pi/36, pi/2], radians: one for every robot or
+            (n,) one each.
+          motor_noise: the world's motor noise amplitude, in [0, 1].
+          motion_noise: the world's motion noise amplitude, in [0, 1].
           noise_seed: None (drawn), or one non-negative int for every robot, or (n,) one each.
         """
         return cls(
@@ -106,7 +109,7 @@ class EpisodeOptions:
         )
 
     def keywords(self) -> dict[str, object]:
-        """These options as :meth:`of`'s keywords (noise_seed aside)."""
+        """These options as ``of``'s keywords (noise_seed aside)."""
         trials = self.trials
         return {
             "start": NEAR_WALL if self.start is None else self.start,

@@ -1,6 +1,6 @@
 """What an ArenaCentre robot senses and does, as Gymnasium spaces.
 
-Observation: ``Box(0, 1, (8,), float32)``, in the order of :data:`OBSERVATION_NAMES`: the six
+Observation: ``Box(0, 1, (8,), float32)``, in the order of ``OBSERVATION_NAMES``: the six
 tactile bits (0 or 1: front bumper, back bumper, front-right, back-right, back-left, front-left
 whisker, the paper's order) and the two photoreceptors (left, right: the fraction of each eye's 16
 samples that see white, one of the 17 levels k/16). float32 holds every value exactly.

@@ -48,9 +48,15 @@ class ArenaCentreVectorEnv(VectorEnv):
       num_envs: robots.
       autoreset_mode: AutoresetMode (or its value) NEXT_STEP, SAME_STEP or DISABLED.
       render_mode: None only: render one robot with ``gymnasium.make``.
-      start, wall_height, mount, accept, motor_noise, motion_noise: every episode's options
-        (``sagabot.gym.options.EpisodeOptions.of``): one value for all robots or, for start,
-        mount and accept, one per robot; ``reset(options=...)`` overrides them for one episode.
+      start: the start pose, or "near_wall" (the task's starts).
+      wall_height: a wall height, or (low, high) to draw one each episode.
+      mount: the eyes' mounting angle, radians.
+      accept: the eyes' acceptance angle, radians.
+      motor_noise: the world's motor noise amplitude.
+      motion_noise: the world's motion noise amplitude. These six are every episode's
+        options (``sagabot.gym.options.EpisodeOptions.of``): one value for all robots or, for
+        start, mount and accept, one per robot; ``reset(options=...)`` overrides them for one
+        episode.
       steps: control timesteps per episode.
       fitness: the constants of E.
       nthread: threads stepping the batch (0: all CPUs); results do not depend on it.

@@ -57,7 +57,7 @@ class Window:
 
     @property
     def closed(self) -> bool:
-        """Whether the window is gone (closed by hand or by :meth:`close`)."""
+        """Whether the window is gone (closed by hand or by ``close``)."""
         return self._root is None
 
     def show(self, rgb: np.ndarray) -> None:

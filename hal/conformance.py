@@ -1,5 +1,5 @@
 """The HAL conformance suite: what every backend must do. A backend's test module subclasses
-:class:`BackendConformance` and says how to make one (``make_backend``), where a robot may safely
+``BackendConformance`` and says how to make one (``make_backend``), where a robot may safely
 start (``start_poses``), and how to tell its motors are stopped (``motors_stopped``). It needs
 pytest (the ``test`` extra); a conftest.py that calls
 ``pytest.register_assert_rewrite("sagabot.hal.conformance")`` before importing it gets failures

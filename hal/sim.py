@@ -1,4 +1,4 @@
-"""The simulation backend: the HAL API over :class:`model.world.World`."""
+"""The simulation backend: the HAL API over ``model.world.World``."""
 
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ class SimBackend(Backend):
 
 
 class _Part(Backend):
-    """Some robots of a :class:`SimBackend`, stepped, read and posed apart from the others."""
+    """Some robots of a ``SimBackend``, stepped, read and posed apart from the others."""
 
     pose_source = "exact"
 

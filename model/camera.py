@@ -1,9 +1,9 @@
 """Photoreceptors sampled from rendered camera frames instead of cast rays.
 
 Two parts. The projection part is generic and pure numpy, so that a calibrated camera on the real
-gantry can reuse it: :class:`Intrinsics`, :func:`project`, :func:`sample_pixels`,
-:func:`photo_from_samples` and :func:`eye_sample_directions_camera`. The rendering part,
-:class:`CameraEyes`, places a MuJoCo camera at each photoreceptor, renders a small frame of what
+gantry can reuse it: ``Intrinsics``, ``project``, ``sample_pixels``,
+``photo_from_samples`` and ``eye_sample_directions_camera``. The rendering part,
+``CameraEyes``, places a MuJoCo camera at each photoreceptor, renders a small frame of what
 it sees and reads the photoreceptor's 16 sample directions (model/eyes.py) off the frame's pixels.
 
 Conventions (MuJoCo's camera frame and the usual image indexing):
@@ -265,20 +265,21 @@ def eye_renderer(
 
 
 class CameraEyes:
-    """Photoreceptor values of a :class:`model.world.World`'s robots from rendered frames.
+    """Photoreceptor values of a ``model.world.World``'s robots from rendered frames.
 
     For every robot and eye it renders a ``width`` x ``height`` frame from a camera at the
     photoreceptor looking along its optical axis, with only the geom groups the eyes see, and
     thresholds the pixels under the 16 projected sample directions. The frame holds the whole
-    square field of view (:func:`eye_fovy`). Close it, or use it as a context manager, to free the
+    square field of view (``eye_fovy``). Close it, or use it as a context manager, to free the
     GL context; MUJOCO_GL must name a working backend (egl when headless).
 
     Args:
       model: the world's MjModel (``world.model``), or None to build one from ``config``. A
         private copy is rendered, so the world's model is never modified.
-      config: the world's configuration; defaults to :class:`WorldParams`.
-      width, height: frame size, pixels.
-      bilinear: interpolate pixel grey levels at the sample points (:func:`sample_pixels`).
+      config: the world's configuration; defaults to ``WorldParams``.
+      width: frame width, pixels.
+      height: frame height, pixels.
+      bilinear: interpolate pixel grey levels at the sample points (``sample_pixels``).
     """
 
     def __init__(

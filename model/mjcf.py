@@ -1,4 +1,4 @@
-"""The MJCF of one robot in its arena, generated from a :class:`WorldParams`.
+"""The MJCF of one robot in its arena, generated from a ``WorldParams``.
 
 The robot: a vertical cylinder on two drive wheels (hinges under velocity actuators) with a
 frictionless castor fore and aft, a front and a back bumper read by ``touch`` sensors over an arc

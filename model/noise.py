@@ -3,7 +3,7 @@
 A robot's noise depends only on its own key and how many control timesteps it has taken, never
 on which batch it runs in, how big that batch is, or how many threads step it: robot k of a batch
 of 64 draws exactly what the same robot draws alone. Keys come from an explicit seed
-(:func:`robot_keys`); the values are SplitMix64 hashes of the key, counter and channel.
+(``robot_keys``); the values are SplitMix64 hashes of the key, counter and channel.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """Named defaults of the robot, the arena and the physics, in arena units.
 
 Everything the paper fixes is marked *paper*; everything it leaves open is a named value here,
-chosen as the README explains. Lengths are arena units (robot radius 2, arena radius 20); the
-MJCF is in metres, ``scale`` metres per unit (default 1 unit = 1 cm). Angles are radians; time is
-seconds unless a name says "steps".
+chosen as docs/concepts/model.md explains. Lengths are arena units (robot radius 2, arena
+radius 20); the MJCF is in metres, ``scale`` metres per unit (default 1 unit = 1 cm). Angles are
+radians; time is seconds unless a name says "steps".
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Pictures of trials: a top-down video of one robot (the figures are sagabot.evolution.figures).
 
-A :class:`TrialRecorder` keeps what it takes to re-render one robot of a :class:`World` at every
-control timestep (its MuJoCo positions, pose and photoreceptor values); :func:`write_trial_video`
+A ``TrialRecorder`` keeps what it takes to re-render one robot of a ``World`` at every
+control timestep (its MuJoCo positions, pose and photoreceptor values); ``write_trial_video``
 renders each recorded timestep with MuJoCo's "top" camera and draws on it with OpenCV the trail
 so far, the robot as an arrow (shaft = the robot's diameter, centred on its centre, pointing along
 its heading) and an inset of the two photoreceptor values.
@@ -59,7 +59,7 @@ MIN_VIDEO_SIZE = 64
 TOP_CAMERA = "top"
 #: Video suffix -> OpenCV fourcc of its codec.
 VIDEO_CODECS = {".webm": "VP80", ".mp4": "mp4v"}
-#: Still-image suffixes of :func:`write_trial_frame`.
+#: Still-image suffixes of ``write_trial_frame``.
 FRAME_SUFFIXES = (".png",)
 
 # Overlay colours, OpenCV BGR: neither appears on the robot (red body, blue parts, yellow nose).
@@ -176,9 +176,9 @@ class TopView:
 
 
 class TrialRecorder:
-    """Records one robot of a :class:`World` at each control timestep, to render it afterwards.
+    """Records one robot of a ``World`` at each control timestep, to render it afterwards.
 
-    Call :meth:`record` after :meth:`World.reset` and after each :meth:`World.step`. Each record
+    Call ``record`` after ``World.reset`` and after each ``World.step``. Each record
     keeps the robot's simulation positions (qpos), its arena's wall height, its pose and its
     photoreceptor values.
 
@@ -292,7 +292,7 @@ class TrialRenderer:
     """Renders the frames of a recorded trial; a context manager that owns an OpenGL renderer.
 
     It renders the records the recorder holds when it is made, and those made later once
-    :meth:`refresh` is called (to show a trial as it runs).
+    ``refresh`` is called (to show a trial as it runs).
 
     Args:
       recorder: the recorded trial.

@@ -7,10 +7,10 @@ white ceiling (from the wall's top up). A sample ray therefore sees black exactl
 the K-gon above the floor and below the wall's top. From an eye inside the inscribed circle it
 leaves the K-gon between its exits from the two circles, at a height between theirs, ``z_in``
 and ``z_out``; where both lie on the same side of the floor and of the wall's top by more than
-:data:`MARGIN`, the sample's colour is certain, and so is what MuJoCo's ``mj_ray`` returns for
+``MARGIN``, the sample's colour is certain, and so is what MuJoCo's ``mj_ray`` returns for
 it (its rounding errors are some 1e-16 m). The few samples left (and those of an eye beyond the
 inscribed circle) are met with the K-gon itself, face by face. A sample still within
-:data:`MARGIN` of an edge, or of an eye in a panel or out of the arena's heights, leaves its
+``MARGIN`` of an edge, or of an eye in a panel or out of the arena's heights, leaves its
 robot *unsure*: the world casts that robot's rays with ``Batch.ray``. So every value is the one
 MuJoCo's rays give, bit for bit, at a fraction of their cost (tests/test_sight.py compares the
 two, on samples aimed at the edges too).

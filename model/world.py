@@ -74,13 +74,13 @@ def _rotation(quat: np.ndarray) -> list[list[np.ndarray]]:
 class World:
     """A batch of N robots in N arenas.
 
-    Stepping, sensing and poses take the robots ``rows`` (a slice; default :data:`ALL`): one
+    Stepping, sensing and poses take the robots ``rows`` (a slice; default ``ALL``): one
     thread may step some robots while another reads the sensors and poses of others, and each
     robot's results do not depend on how its batch is cut into rows.
 
     Args:
       n: number of robots.
-      config: the physical parameters; defaults to :class:`WorldParams`.
+      config: the physical parameters; defaults to ``WorldParams``.
       nthread: threads of the batch's pool (0: all CPUs). Results do not depend on it.
     """
 

@@ -169,7 +169,7 @@ def test_a_three_axis_machine_is_classic_grbl_1_1h_over_the_pty():
         try:
             link.write(SOFT_RESET)
             assert read_line(link) == "Grbl 1.1h ['$' for help]"
-            assert ask(link, "$I") == ["[VER:1.1h.20190825:]", "[OPT:V,15,128]", "ok"]
+            assert ask(link, "$I") == ["[VER:1.1h.20190830:]", "[OPT:V,15,128]", "ok"]
             assert ask(link, "$J=G91 A10 F100") == ["error:20"]
             assert ask(link, "$J=G91 X1 Z-90 F6000") == ["ok"]  # Z is the pan, both ways
             report = wait_idle(link)

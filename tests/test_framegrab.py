@@ -241,7 +241,7 @@ class PlannedServer:
 
 class Clock:
     """A grabber's clock for a test: ``time.monotonic()`` at ``rate`` (0: stopped), plus the
-    jumps the test makes with :meth:`jump`."""
+    jumps the test makes with ``jump``."""
 
     def __init__(self, rate: float = 1.0) -> None:
         self._start = time.monotonic()

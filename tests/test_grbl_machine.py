@@ -537,7 +537,7 @@ def test_the_three_axis_mode_is_classic_grbl_1_1h():
     assert lines(m.take_output()) == [GRBL_BANNER]
     assert report(m).mpos == (0.0, 0.0, 0.0)
     assert ask(m, "$J=G91A10F100") == ["error:20"]
-    assert ask(m, "$I") == ["[VER:1.1h.20190825:]", "[OPT:V,15,128]", "ok"]
+    assert ask(m, "$I") == ["[VER:1.1h.20190830:]", "[OPT:V,15,128]", "ok"]
     settings = ask(m, "$$")
     keys = [int(line[1:].partition("=")[0]) for line in settings[:-1]]
     for base in (100, 110, 120, 130):

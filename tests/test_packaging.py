@@ -62,8 +62,12 @@ def test_the_wheel_holds_sagabot_and_nothing_else_at_the_top_level(installed):
     assert {t for t in top if not t.endswith(".dist-info")} == {"sagabot"}
     packages = {p.name for p in site.iterdir() if p.is_dir() and not p.name.endswith("-info")}
     assert packages - {"bin"} == {"sagabot"}
-    for sub in ("files", "model", "hal", "hal/gantry", "hal/emulator", "evolution/saga", "gym"):
-        assert (site / "sagabot" / sub / "__init__.py").is_file(), sub
+    # Every package of the checkout (each folder with an __init__.py) is in the wheel.
+    for folder, package in PACKAGE_DIRS.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            sub = init.parent.relative_to(ROOT / folder)
+            installed_init = site / Path(*package.split(".")) / sub / "__init__.py"
+            assert installed_init.is_file(), f"{package}.{'.'.join(sub.parts)} is not installed"
 
 
 def test_the_installed_command_runs_outside_the_checkout(installed, tmp_path):

@@ -1,7 +1,7 @@
-"""The README's transfer table: ``examples/evolved`` from its four starts on the emulated gantry,
-each a few times, in 4-axis (pan on A) or 3-axis (pan on Z) mode, with E on the gantry and in the
-simulator, the distance between the trajectories, the pose lag, and how often a status poll just
-before a timestep's end found the head stopped.
+"""The gantry guide's transfer table (docs/guides/gantry.md): ``examples/evolved`` from its four
+starts on the emulated gantry, each a few times, in 4-axis (pan on A) or 3-axis (pan on Z) mode,
+with E on the gantry and in the simulator, the distance between the trajectories, the pose lag,
+and how often a status poll just before a timestep's end found the head stopped.
 
     .venv/bin/python -m tests.transfer_series --axes XYZ --runs 3 [--queue-ahead 0]
 """
@@ -22,7 +22,7 @@ from sagabot.hal.emulator.settings import MachineSettings
 from tests.gantry_rig import CENTRE, CONFIG, connect, emulated_gantry
 
 EVOLVED = Path(__file__).resolve().parent.parent / "examples" / "evolved"
-DASH = "\u2013"  # the README table's ranges
+DASH = "\u2013"  # the table's ranges
 STARTS = ((15.0, 3.0, 2.0), (-10.0, 10.0, 0.5), (0.0, -16.0, 3.0), (-14.0, -6.0, -1.0))
 
 

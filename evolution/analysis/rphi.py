@@ -3,7 +3,7 @@
 For one photoreceptor, r is its distance from the arena centre and φ the angle from the radial
 line (centre to photoreceptor) to its forward optical axis, in [0, 2π). A photoreceptor sits on
 the body rim at its mounting angle, its axis pointing radially out of the body, so a point (r, φ)
-of the left eye's space fixes the robot's pose (:func:`pose_at`): the left eye at (r, 0) looking
+of the left eye's space fixes the robot's pose (``pose_at``): the left eye at (r, 0) looking
 along φ, the robot's centre a radius behind it. Poses whose centre would lie more than 18 from
 the arena centre are outside the space (NaN in the maps).
 

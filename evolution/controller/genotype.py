@@ -41,8 +41,9 @@ OFFSET_SPAN = 16
 KIND_BITS = 2
 #: Generation 0: about 1000 network bits, one or two hidden units, and this share of the codons
 #: junk rather than links: about 17 links in all. Denser random networks veto and saturate their
-#: outputs, and evolution found nothing to select among them (see the README; the share is the
-#: configuration's ``genotype.initial_junk``, and ``sagabot reproduce --ablations`` undoes it).
+#: outputs, and evolution finds nothing to select among them (the share is the configuration's
+#: ``genotype.initial_junk``; ``sagabot reproduce --ablations`` undoes it: with about 50 links,
+#: 1 of 8 populations reaches fitness 50 by generation 60, against 7 of 8 with about 17).
 INITIAL_BITS = 1000
 INITIAL_HIDDEN = (1, 2)
 INITIAL_JUNK = 0.85

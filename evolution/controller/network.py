@@ -14,7 +14,7 @@ source's inhibitory output). Units 0-5 are the tactile inputs in the paper's ord
 and right photoreceptors, 8-11 the outputs (left wheel = unit 8 - unit 9, right wheel = unit 10 -
 unit 11), 12 onward the hidden units. Input units may receive links too.
 
-:class:`NetworkBatch` steps N differently sized networks at once (N = population x trials): links
+``NetworkBatch`` steps N differently sized networks at once (N = population x trials): links
 are padded to the longest network and masked, so one time-slice is a handful of numpy calls for
 all N, with no Python loop over networks. Noise is counter-based per robot
 (``sagabot.model.noise``), so a network behaves the same in any batch.
@@ -43,7 +43,7 @@ EXCITATORY = 0
 INHIBITORY = 1
 #: The names of the fixed units, in unit order: the paper's tactile inputs, the left and right
 #: photoreceptors, and the outputs in their motor pairs (left wheel = L+ - L-). Hidden units are
-#: H12, H13, ... (:func:`unit_names`).
+#: H12, H13, ... (``unit_names``).
 UNIT_NAMES = (*TACTILE_ORDER, "PL", "PR", "L+", "L-", "R+", "R-")
 
 
@@ -59,7 +59,9 @@ class NetworkParams:
 
     excitatory_weight: float = 2.0
     """Gain of an excitatory link. Above 1 so that a short chain from a photoreceptor (whose
-    levels sit around 0.25) can drive a wheel near full speed: with 1, evolved robots crawled."""
+    levels sit around 0.25) can drive a wheel near full speed; with 1 it drives it at a quarter of
+    full speed (``sagabot reproduce --ablations``: at gain 1, none of 8 populations is
+    near-optimal after 60 generations)."""
     inhibitory_weight: float = 1.0
     """Attenuation of an inhibitory link."""
     delay: int = 1
@@ -205,7 +207,7 @@ class NetworkBatch:
 
     def part(self, start: int, stop: int) -> NetworkBatch:
         """Networks ``start``..``stop - 1`` as a batch of their own, silent (as after
-        :meth:`reset`); each steps exactly as it does in this batch."""
+        ``reset``); each steps exactly as it does in this batch."""
         part = copy.copy(self)
         part.n = stop - start
         part.keys = self.keys[start:stop]

@@ -62,7 +62,7 @@ def evaluate_chunk(
 
 
 class Executor(Protocol):
-    """What evaluates a generation: ``evaluate`` as :meth:`LocalExecutor.evaluate`."""
+    """What evaluates a generation: ``evaluate`` as ``LocalExecutor.evaluate``."""
 
     def evaluate(
         self,

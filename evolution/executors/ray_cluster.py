@@ -44,7 +44,7 @@ class RayExecutor:
         token is made afresh and lives only in this process's environment, which the
         cluster's processes inherit (``ray.init()`` would write one to ~/.ray/auth_token), and
         its Ray temp dir is a new one (not /tmp/ray, where a cluster of the user's may live);
-        :meth:`close` stops its processes and removes both.
+        ``close`` stops its processes and removes both.
       chunk: individuals per task.
     """
 

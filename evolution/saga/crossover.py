@@ -46,8 +46,8 @@ def tokenize(bits: np.ndarray, token_bits: int = TOKEN_BITS) -> np.ndarray:
       token_bits: bits per token, >= 1.
 
     Returns:
-      (ceil(L / token_bits),) int64 tokens (an object array of Python ints when ``token_bits``
-      > MAX_INT64_TOKEN_BITS).
+      (ceil(L / token_bits),) int64 tokens (an object array of Python ints when
+      ``token_bits > MAX_INT64_TOKEN_BITS``).
     """
     bits = _check_bits("bits", bits)
     if not (isinstance(token_bits, int | np.integer) and token_bits >= 1):

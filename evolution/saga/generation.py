@@ -26,8 +26,9 @@ from sagabot.files.config import is_int
 POPULATION = 60
 ELITE = 1
 #: Share of children made by crossover; the rest are mutated copies of one parent. Below 1 so
-#: that a good genotype spreads before crossover with unrelated ones takes it apart (with 1.0
-#: the best individual stayed alone and was lost to noise).
+#: that a good genotype spreads before crossover with unrelated ones takes it apart: at 1.0 the
+#: best stays alone until a noisy re-evaluation loses it (``sagabot reproduce --ablations``: 5 of 8
+#: populations reach fitness 50 by generation 60 at 1.0, 7 of 8 at 0.5).
 CROSSOVER_RATE = 0.5
 #: Expected eye-chromosome bit flips per genotype per generation.
 EYE_FLIPS = 0.5
@@ -37,17 +38,31 @@ MAX_BITS = 8000
 
 @dataclasses.dataclass(frozen=True)
 class SagaParams:
-    """The GA's parameters (the open ones of PAPER_NOTES.md, with their defaults)."""
+    """The GA's parameters (those the paper leaves open, docs/concepts/model.md, with their
+    defaults)."""
 
     population: int = POPULATION
+    """Individuals per population (*paper*: 60)."""
     elite: int = ELITE
+    """The best individuals copied unchanged into the next generation, and re-evaluated
+    there on fresh trials, as fitness is noisy."""
     pressure: float = PRESSURE
+    """Linear rank selection's pressure: how many times as likely as the median the best is
+    to breed (1: no selection)."""
     crossover_rate: float = CROSSOVER_RATE
+    """Share of children made by SAGA crossover; the rest are mutated copies of one parent."""
     token_bits: int = TOKEN_BITS
+    """Bits per token of the LCS that places SAGA's cut in the second parent (8: a codon)."""
     flips_per_genotype: float = FLIPS_PER_GENOTYPE
+    """Expected bit flips per network chromosome per generation, whatever its length."""
     eye_flips: float = EYE_FLIPS
+    """Expected bit flips per eye chromosome (16 bits) per generation."""
     min_bits: int = MIN_BITS
+    """Shortest network chromosome kept: a shorter child is replaced by a mutated copy of
+    its parent."""
     max_bits: int = MAX_BITS
+    """Longest network chromosome kept: a longer child is replaced by a mutated copy of its
+    parent."""
 
     def __post_init__(self) -> None:
         for name, low in (("population", 2), ("token_bits", 1), ("min_bits", 1)):

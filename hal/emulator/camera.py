@@ -5,7 +5,7 @@ The head's pose is the emulator's machine position mapped back to arena units th
 configuration, so the picture follows what the gantry really did (lag and all), not what was
 commanded. Faults: the camera can freeze (the stream stays open and goes silent) or die (the
 server closes), ``freeze_after`` / ``die_after`` seconds into the run (from the first jog), or at
-any time with :meth:`freeze` and :meth:`kill`.
+any time with ``freeze`` and ``kill``.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class EmulatedCamera:
     Args:
       emulator: the gantry whose head carries the camera.
       config: the gantry's mapping (machine to arena) and arena wall height.
-      calibration: the camera's views (default: :meth:`Calibration.emulated`).
+      calibration: the camera's views (default: ``Calibration.emulated``).
       fps: frames per second rendered and served.
       port: TCP port on 127.0.0.1 (0: any free one).
       freeze_after, die_after: seconds into the run at which the camera freezes or dies.

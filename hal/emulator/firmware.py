@@ -159,10 +159,10 @@ class Settings:
 
 
 class FirmwareGantry:
-    """GRBL 1.1h (grbl-sim) on a pseudo-terminal, set up and running until :meth:`close`.
+    """GRBL 1.1h (grbl-sim) on a pseudo-terminal, set up and running until ``close``.
 
     Args:
-      executable: grbl-sim's program (:func:`build`).
+      executable: grbl-sim's program (``build``).
       settings: ``$N=value`` settings written after the banner, in their order (PAN_ON_Z by
         default).
       start: machine X, Y, Z (mm, mm, degrees on a pan) the head is jogged to before a client

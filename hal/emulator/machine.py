@@ -1,10 +1,10 @@
-"""An emulated GRBL gantry as a pure state machine: bytes in (:meth:`GrblMachine.receive`), machine
-time on (:meth:`GrblMachine.advance`), bytes out (:meth:`GrblMachine.take_output`). No threads and
+"""An emulated GRBL gantry as a pure state machine: bytes in (``GrblMachine.receive``), machine
+time on (``GrblMachine.advance``), bytes out (``GrblMachine.take_output``). No threads and
 no wall clock: the same bytes at the same machine times give the same output for the same seed.
-hal/emulator/pty.py puts it on a pseudo-terminal (:class:`hal.emulator.pty.GrblEmulator`).
+hal/emulator/pty.py puts it on a pseudo-terminal (``hal.emulator.pty.GrblEmulator``).
 
 It is written from GRBL 1.1h's sources (protocol.c, system.c, gcode.c, jog.c, planner.c,
-report.c, limits.c, motion_control.c) and split as they are: :class:`GrblMachine` here is the
+report.c, limits.c, motion_control.c) and split as they are: ``GrblMachine`` here is the
 main loop (protocol.c) with the RX buffer (serial.c), tying together the line parser (parser.py:
 gcode.c, jog.c, system.c, settings.c), the planner and steppers (planner.py: planner.c,
 stepper.c), the real-time state with its alarms and resets (state.py: sys,
@@ -34,7 +34,7 @@ than a zero G54, arcs, dwell and grblHAL's own behaviour (its RX flush on 0x85, 
 delay, ``Alarm:N`` substates) are absent; bytes lost during EEPROM writes are not lost here.
 Soft limits and the modes' stock settings: see settings.py.
 
-Faults (:class:`Faults`): the firmware's own (``error``, ``alarm``,
+Faults (``Faults``): the firmware's own (``error``, ``alarm``,
 ``deaf_on_repeated_cancel``) act here; those of the link (``drop``, ``garble``, ``latency``,
 ``vanish_after``) in pty.py.
 """

@@ -7,8 +7,8 @@ with its own ``Content-Type`` and ``Content-Length``, as IP cameras and ``mjpg-s
 
 One producer thread calls ``frames()`` at ``fps`` and encodes each image once; every client is
 sent the same frames. A client that connects is sent the next frame produced, never an old one,
-so that a frozen camera sends nothing to anyone. Faults: :meth:`MjpegServer.freeze` keeps the
-connections open but produces and sends nothing; :meth:`MjpegServer.kill` closes every
+so that a frozen camera sends nothing to anyone. Faults: ``MjpegServer.freeze`` keeps the
+connections open but produces and sends nothing; ``MjpegServer.kill`` closes every
 connection and the listening socket, as a camera that lost power.
 """
 
@@ -48,7 +48,7 @@ CLIENT_TIMEOUT = 10.0
 
 
 class MjpegServer:
-    """An MJPEG camera serving the images of ``frames()`` over HTTP until :meth:`close`.
+    """An MJPEG camera serving the images of ``frames()`` over HTTP until ``close``.
 
     Args:
       frames: returns the current image, (H, W, 3) uint8 RGB. Called from one producer thread,

@@ -1,6 +1,6 @@
 """The emulated gantry as ``sagabot emulate-gantry`` sets it up: its ``--fault KEY=VALUE`` items
-parsed and checked (:func:`parse_faults`), and the machine that a gantry config describes
-(:func:`machine_settings`). The command line only parses its arguments, calls these and prints.
+parsed and checked (``parse_faults``), and the machine that a gantry config describes
+(``machine_settings``). The command line only parses its arguments, calls these and prints.
 
 Light to import (no OpenCV, no MuJoCo): the command line's parser names FAULT_KEYS.
 """
@@ -80,7 +80,7 @@ def open_device(
     config_name: str | None = None,
 ):
     """The device ``sagabot emulate-gantry`` runs, started: the emulator as ``config`` and
-    ``axes`` describe it (:func:`machine_settings`), or, with ``firmware`` (a peers folder, or
+    ``axes`` describe it (``machine_settings``), or, with ``firmware`` (a peers folder, or
     "" for the default one), GRBL 1.1h itself (hal/emulator/firmware.py: grbl-sim, 3 axes, the
     pan on Z). ValueError for what the firmware cannot be asked: the emulator's own faults, a
     power-up in Alarm, or axes other than XYZ."""

@@ -1,8 +1,8 @@
-"""What the emulated GRBL makes of a line (:class:`Parser`), as 1.1h's gcode.c and jog.c check
+"""What the emulated GRBL makes of a line (``Parser``), as 1.1h's gcode.c and jog.c check
 G-code blocks and ``$J=`` jogs and system.c's system_execute_line the other ``$`` commands, over
 the parser's modal state and position and the $-settings store (settings.c). A line comes to a
-:class:`Parsed`: what to print, its answer, the motion to plan and what the machine is to do (an
-:data:`Effect`); the parser changes nothing outside itself but the settings it was given
+``Parsed``: what to print, its answer, the motion to plan and what the machine is to do (an
+``Effect``); the parser changes nothing outside itself but the settings it was given
 (``$x=``).
 """
 

@@ -1,4 +1,4 @@
-"""The emulated GRBL's planner and steppers (:class:`Planner`), as 1.1h's planner.c and stepper.c
+"""The emulated GRBL's planner and steppers (``Planner``), as 1.1h's planner.c and stepper.c
 move: jogs (``$J=``, G90/G91/G53, G20/G21, F) and G0/G1 go into a planner of
 ``planner_blocks`` blocks with each axis's rate and acceleration projected on the block's
 direction, the junction deviation ($11) at corners, and the last block always planned to end at
@@ -205,7 +205,7 @@ class Planner:
         self.speed = 0.0
 
     def home(self) -> None:
-        """The end of a homing cycle: every axis at 0 (the blocks are flushed by :meth:`halt`)."""
+        """The end of a homing cycle: every axis at 0 (the blocks are flushed by ``halt``)."""
         self.position = [0.0] * len(self.position)
 
     def halt(self) -> None:

@@ -1,7 +1,7 @@
 """The emulated GRBL gantry on a pseudo-terminal: a client opens ``emulator.port`` with pyserial
 exactly as it would a real device (any baud).
 
-:class:`GrblEmulator` owns a :class:`hal.emulator.machine.GrblMachine` and a thread that feeds it
+``GrblEmulator`` owns a ``hal.emulator.machine.GrblMachine`` and a thread that feeds it
 the bytes the client writes, advances it by the wall clock and writes back what it says. The
 faults of the link live here, on the wall clock: bytes dropped (either way) or garbled (what the
 device sends), latency added before everything the device sends, and the port vanishing (a USB
@@ -31,7 +31,7 @@ _JOIN_TIMEOUT = 2.0
 
 
 class GrblEmulator:
-    """A GRBL device on a pseudo-terminal, running in a thread until :meth:`close`.
+    """A GRBL device on a pseudo-terminal, running in a thread until ``close``.
 
     Args:
       settings: the machine (axes, travel, rates, buffers, timing).

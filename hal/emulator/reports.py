@@ -1,6 +1,6 @@
 """What the emulated GRBL prints besides its answers, as report.c words it: the status report
-(:class:`StatusReport`), the banners, ``$`` (HELP), ``$I`` (:func:`build_info`), ``$$``
-(:func:`settings_lines`) and the unlock message. ``axes="XYZA"`` presents as grblHAL (its
+(``StatusReport``), the banners, ``$`` (HELP), ``$I`` (``build_info``), ``$$``
+(``settings_lines``) and the unlock message. ``axes="XYZA"`` presents as grblHAL (its
 banner, ``$I``, and $103/$113/$123/$133 in ``$$``).
 """
 
@@ -13,7 +13,7 @@ BANNERS = {
     "XYZA": b"\r\nGrblHAL 1.1f ['$' or '$HELP' for help]\r\n",
 }
 #: The build dates $I reports: the 1.1h release most boards run, and a grblHAL build.
-GRBL_BUILD = "20190825"
+GRBL_BUILD = "20190830"
 GRBLHAL_BUILD = "20240222"
 HELP = "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]"
 UNLOCK_MESSAGE = "[MSG:'$H'|'$X' to unlock]"

@@ -1,4 +1,4 @@
-"""The emulated machine's settings (:class:`MachineSettings`): its axes with their defaults per
+"""The emulated machine's settings (``MachineSettings``): its axes with their defaults per
 mode, the $-settings it starts with, its buffers and its reply timing; and the tables of GRBL
 1.1h's $-settings (settings.c, defaults.h).
 

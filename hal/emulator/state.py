@@ -1,4 +1,4 @@
-"""The emulated GRBL's real-time state (:class:`SystemState`): what 1.1h keeps in ``sys`` (the
+"""The emulated GRBL's real-time state (``SystemState``): what 1.1h keeps in ``sys`` (the
 state, the suspend flags) and where its main loop is (reading, parsing, blocked on the planner,
 stopped by an alarm or a reset), changed as protocol.c's protocol_exec_rt_system changes them on
 a feed hold, a cycle start, a jog cancel, an alarm and a reset. The machine (machine.py) does

@@ -18,7 +18,7 @@ Safety, in this code and not only in the firmware:
   stopped;
 * motion is stopped on close(), on every exception in the backend's calls (Ctrl-C included), and
   as soon as the device reports an error or an alarm, resets itself, or the link breaks; the call
-  that notices raises :class:`hal.api.HalFault` with the meaning of the code;
+  that notices raises ``hal.api.HalFault`` with the meaning of the code;
 * an alarm is never cleared by us after connect; at connect only as configured
   (``serial.on_alarm_at_start``): a lost position, or a lock of unknown cause, needs homing.
 
@@ -166,7 +166,7 @@ class GantryBackend(Backend):
     @property
     def stats(self) -> GantryStats:
         """What this backend has counted since connect: late timesteps, watchdog stops and the
-        stop's times, skipped reports, refused jogs, the pose lag (:class:`GantryStats`)."""
+        stop's times, skipped reports, refused jogs, the pose lag (``GantryStats``)."""
         count, total, most = self._lag
         lag = {"mean": total / count, "max": most, "reads": count} if count else None
         return self.session.stats(

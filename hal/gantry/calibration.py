@@ -70,7 +70,7 @@ RIG_FOV = math.radians(100.0)
 RIG_TILE = 96
 _SCENE = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC
 _ROTATION_TOLERANCE = 1e-6
-#: The first line of a calibration file written by :meth:`Calibration.save`.
+#: The first line of a calibration file written by ``Calibration.save``.
 FILE_HEADER = "# sagabot camera calibration (format: hal/gantry/calibration.py)\n"
 #: Where errors in a calibration that comes from no file say it came from.
 SOURCE = "calibration"
@@ -129,7 +129,7 @@ _Row = tuple[float, float, float]
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class _ViewTable:
-    """One ``[[views]]`` table of a calibration file: a :class:`View` as the file holds it."""
+    """One ``[[views]]`` table of a calibration file: a ``View`` as the file holds it."""
 
     name: str = ""
     """Left out: ``view{k}``, k its place among the views."""
@@ -262,7 +262,7 @@ class Calibration:
         return from_table(cls, data, source=source, error=CalibrationError)
 
     def to_dict(self) -> dict:
-        """Plain data of the file, every key written out; :meth:`from_dict` reads it back."""
+        """Plain data of the file, every key written out; ``from_dict`` reads it back."""
         return to_table(self)
 
     def to_toml(self) -> str:
@@ -349,20 +349,20 @@ def photo_from_frame(
     frame: np.ndarray, pixels: np.ndarray, threshold: float = WHITE_THRESHOLD
 ) -> np.ndarray:
     """(2,) left and right photoreceptor levels k/16 read from ``frame`` at (2, 16, 2) ``pixels``
-    (:meth:`Calibration.eye_pixels`): the code path the simulator's camera mode shares."""
+    (``Calibration.eye_pixels``): the code path the simulator's camera mode shares."""
     return photo_from_samples(sample_pixels(frame, pixels), threshold)
 
 
 class HeadCamera:
     """Renders the head camera's frame in the MJCF arena from a head pose (the emulator's
     camera). MuJoCo renders square pixels about the crop's centre, so every view must have
-    fx == fy and its principal point at its crop's centre, as :meth:`Calibration.emulated` has.
+    fx == fy and its principal point at its crop's centre, as ``Calibration.emulated`` has.
 
     The GL context belongs to the thread that made the HeadCamera: render from that thread only.
 
     Args:
       calibration: the frame's views.
-      config: the world (its scale); defaults to :class:`WorldParams`.
+      config: the world (its scale); defaults to ``WorldParams``.
       wall_height: the arena's wall height, arena units.
     """
 

@@ -49,6 +49,7 @@ class GantryConfigError(ConfigError):
 @dataclasses.dataclass(frozen=True)
 class SerialParams:
     baud: int = BAUD
+    """The serial line's speed, bits per second (GRBL and grblHAL: 115200, 8-N-1)."""
     rx_buffer: int = RX_BUFFER_GRBL
     """The device's receive buffer, bytes (128 on GRBL, 1024 on grblHAL)."""
     lines_in_flight: int = LINES_IN_FLIGHT
@@ -76,9 +77,9 @@ class MappingParams:
     """The machine axis that turns the camera: "A" (the default), "B" or "C" on a grblHAL with
     rotary axes, or "Z" on a 3-axis GRBL 1.1 whose Z drives the pan, in degrees."""
     pan_sign: int = 1
-    """Direction of A (+1 or -1) for a counter-clockwise turn of the heading."""
+    """Direction of the pan axis (+1 or -1) for a counter-clockwise turn of the heading."""
     pan_offset: float = 0.0
-    """A (degrees) at heading 0."""
+    """The pan axis's position (degrees) at heading 0."""
 
     @property
     def pan_index(self) -> int:
@@ -116,8 +117,11 @@ class TravelParams:
     """Our own soft limits, machine coordinates: no target outside them is ever sent."""
 
     x: tuple[float, float] = (0.0, 400.0)
+    """Low and high machine X, mm."""
     y: tuple[float, float] = (0.0, 400.0)
+    """Low and high machine Y, mm."""
     a: tuple[float, float] = (-36000.0, 36000.0)
+    """Low and high of the pan axis, degrees (100 turns each way by default)."""
 
     def outside(self, machine: np.ndarray) -> np.ndarray:
         """(...) whether (..., 3) machine targets lie outside the travel."""

@@ -2,9 +2,10 @@
 that stalls or dies noticed and reported instead of blocking the caller.
 
 ``cv2.VideoCapture`` backends buffer frames, and their ``read()`` can block for a long time when a
-device or stream goes away (GANTRY.md, "Camera"). So a daemon reader thread reads continuously and
-keeps only the newest frame, numbered and timed; :meth:`FrameGrabber.read` waits for a frame newer
-than the last one it returned, up to a timeout, and so never hands back the same frame twice.
+device or stream goes away (docs/guides/gantry-internals.md). So a daemon reader thread reads
+continuously and keeps only the newest frame, numbered and timed; ``FrameGrabber.read`` waits
+for a frame newer than the last one it returned, up to a timeout, and so never hands back the same
+frame twice.
 
 Sources:
 
@@ -69,7 +70,7 @@ DEFAULT_READ_TIMEOUT = 1.0
 DEFAULT_STALL_TIMEOUT = 1.0
 #: Seconds without a sign of life after which a camera is dead for good, by default.
 DEFAULT_DEAD_AFTER = 5.0
-#: Seconds :meth:`FrameGrabber.read` waits for a new frame, by default.
+#: Seconds ``FrameGrabber.read`` waits for a new frame, by default.
 DEFAULT_FRAME_WAIT = 1.0
 #: The frame rate of a video file whose CAP_PROP_FPS is missing or outside ``FILE_FPS_RANGE``.
 DEFAULT_FILE_FPS = 30.0
@@ -104,7 +105,7 @@ class Frame:
 
 
 class FrameGrabber:
-    """The newest frame of a camera, grabbed continuously by a daemon thread until :meth:`close`.
+    """The newest frame of a camera, grabbed continuously by a daemon thread until ``close``.
 
     Args:
       source: a device index (V4L2), a video file's path, or a URL (MJPEG over HTTP, RTSP).

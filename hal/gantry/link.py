@@ -13,9 +13,9 @@ noise; grbl-sim's own output does, about one report in 300 to 2000), and GRBL se
 and cncjs skip what they cannot read. A status report that does not parse, and any other line
 that is neither ``ok``, ``error:N``, ``ALARM:N``, a ``[...]`` message, a banner nor a setting, is
 logged, counted and skipped; only ``GARBLED_IN_A_ROW`` reports in a row that cannot be read are a
-fault, and silence is one only once ``?`` has been asked again (:meth:`GrblLink.poll`). An
+fault, and silence is one only once ``?`` has been asked again (``GrblLink.poll``). An
 unreadable line is never taken for an ``ok``: where one may have been an answer, the owner finds
-out when the device is at rest (:meth:`GrblLink.answers_unread`).
+out when the device is at rest (``GrblLink.answers_unread``).
 
 Timeouts on a busy computer: a wait for the device (an answer, a status report, room in its RX
 buffer) times out only once the reader has taken in everything the device sent before the
@@ -80,7 +80,7 @@ _LINE_END = re.compile(rb"[\r\n]")
 
 
 class GrblLink:
-    """The link to the GRBL device on ``port``, open and read until :meth:`close`.
+    """The link to the GRBL device on ``port``, open and read until ``close``.
 
     Args:
       port: a device path or any pyserial URL.
@@ -137,7 +137,7 @@ class GrblLink:
         self.alarms: list[int] = []
         self.last_line = time.monotonic()
         #: Status reports and other lines that could not be read and were skipped, and when
-        #: each one that may have been an answer came (:meth:`answer_like_since`).
+        #: each one that may have been an answer came (``answer_like_since``).
         self.skipped_reports = 0
         self.skipped_lines = 0
         self._answer_like_at: collections.deque[float] = collections.deque(maxlen=64)
@@ -145,7 +145,7 @@ class GrblLink:
         self._all_answered_at = -math.inf
         self._garbled_run = 0
         #: Answers that arrived with no line in flight, taken as the answers of lines given up
-        #: as answered by an unreadable line (:meth:`give_up_answers`).
+        #: as answered by an unreadable line (``give_up_answers``).
         self._owed = 0
         self._asked = -math.inf
         #: When the reader last found nothing more to take in: everything the device sent
@@ -412,7 +412,7 @@ class GrblLink:
     def wait(self, ready, timeout: float, message: str, *, faults: bool = True) -> None:
         """Wait until ``ready()`` (under the lock), the timeout (HalTimeout), or, with
         ``faults``, a fault (raised). The timeout holds only once the reader has taken in what
-        the device sent before it (:meth:`_overdue`)."""
+        the device sent before it (``_overdue``)."""
         deadline = time.monotonic() + timeout
         with self.cond:
             while True:
@@ -444,7 +444,7 @@ class GrblLink:
 
     def overdue(self, since: float, timeout: float) -> bool:
         """Whether ``timeout`` seconds have passed since ``since`` with the link drained since
-        (:meth:`_overdue`, without the reader's grace)."""
+        (``_overdue``, without the reader's grace)."""
         with self.cond:
             return time.monotonic() >= since + timeout and (
                 self._drained_at >= since + timeout or self.lost
@@ -456,7 +456,7 @@ class GrblLink:
         return self._counter.fits(line) and len(self.pending) < self.settings.lines_in_flight
 
     def send(self, line: bytes, timeout: float | None = None) -> None:
-        """Send one line once it fits (:meth:`_fits`); HalTimeout after ``timeout`` seconds
+        """Send one line once it fits (``_fits``); HalTimeout after ``timeout`` seconds
         (answer_timeout) without room."""
         timeout = self.settings.answer_timeout if timeout is None else timeout
         with self.cond:

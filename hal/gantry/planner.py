@@ -50,7 +50,7 @@ class PlannerQueue:
 
     def answered(self) -> None:
         """The oldest line in flight was answered: planned (ok), or refused (its block never
-        runs, which :meth:`idle` then settles)."""
+        runs, which ``idle`` then settles)."""
         if self._in_flight:
             target = self._in_flight.popleft()
             if target is not None:

@@ -3,7 +3,7 @@ means, status reports, the meanings of error and alarm codes, jog commands, and 
 counting. Pure functions and small classes with no I/O, so that the gantry backend and the
 emulator share them and tests can pin them on real report strings.
 
-See ../shared/design/GANTRY.md for the protocol facts this builds on.
+See docs/guides/gantry-internals.md for the protocol facts this builds on.
 """
 
 from __future__ import annotations
@@ -194,12 +194,12 @@ class Line:
 
 @dataclasses.dataclass(frozen=True)
 class BuildInfo:
-    """What ``$I`` tells: ``[VER:1.1h.20190825:]`` and ``[OPT:V,15,128]`` on GRBL 1.1 (option
+    """What ``$I`` tells: ``[VER:1.1h.20190830:]`` and ``[OPT:V,15,128]`` on GRBL 1.1 (option
     letters, planner blocks, RX buffer bytes); grblHAL adds the axis count and tool count to
     OPT, and ``[AXS:4:XYZA]`` (the axis count and letters).
 
     Attributes:
-      version: the VER field's version (``1.1h.20190825``), or None where there was no VER.
+      version: the VER field's version (``1.1h.20190830``), or None where there was no VER.
       planner_blocks, rx_buffer: from OPT, or None.
       axes: the axis letters from AXS, or None.
     """

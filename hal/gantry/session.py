@@ -33,7 +33,7 @@ status reports until the head is at rest, so that the stop is recorded.
 
 State and its writers: the link's fields are the reader thread's, under ``link.cond``; the
 cancel's and the stops' state are written under ``link.cond`` too (by the reader's status
-callback and by whoever stops); the counts are one :class:`Tally` under its own lock.
+callback and by whoever stops); the counts are one ``Tally`` under its own lock.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ class Tally:
 
 
 class GrblSession:
-    """The session with the device on ``port``: connected on construction, until :meth:`close`.
+    """The session with the device on ``port``: connected on construction, until ``close``.
 
     Args:
       port: a device path or any pyserial URL.
@@ -186,8 +186,8 @@ class GrblSession:
 
     def send(self, line: bytes, target: np.ndarray | None) -> None:
         """Send a line (a motion to machine ``target``, or None) once the planner's queue has
-        room (:attr:`queue_limit`) and the line fits the device's buffer; where the oldest line
-        waits longer than answer_timeout, find out why first (:meth:`check_answers`)."""
+        room (``queue_limit``) and the line fits the device's buffer; where the oldest line
+        waits longer than answer_timeout, find out why first (``check_answers``)."""
         self._wait_for_queue()
         link = self.link
         try:
@@ -329,7 +329,7 @@ class GrblSession:
         """If the oldest unanswered line has waited longer than answer_timeout (with the link
         drained since): HalTimeout where the device answers no status query either; where it
         is moving, the line waits for room in the planner and gets one more answer_timeout; at
-        rest, the device is woken (:meth:`_unstick`)."""
+        rest, the device is woken (``_unstick``)."""
         link, timeout = self.link, self.config.serial.answer_timeout
         with link.cond:
             if not link.pending:
@@ -403,14 +403,14 @@ class GrblSession:
 
     # The stop sequence.
     def stop_and_wait(self, reason: str = "stop") -> None:
-        """Stop the motion and wait until the head is at rest (:meth:`_at_rest`), or the device
+        """Stop the motion and wait until the head is at rest (``_at_rest``), or the device
         has been soft-reset (which stops the steppers at once and voids every line in flight).
 
-        One cancel (:meth:`_cancel`); trailing lines run out. A held cycle (Hold:0) is soft-reset
+        One cancel (``_cancel``); trailing lines run out. A held cycle (Hold:0) is soft-reset
         once stopped. A device in ALARM:1 or 2 is soft-reset after the firmware's alarm pause; one
         silent for SILENT_RESET answer_timeouts likewise (it cannot be confirmed stopped; what it
         holds ends within the queue limit anyway, and a device merely slow to answer would raise
-        ALARM:3 at a reset). One at rest that takes no lines is woken (:meth:`_unstick`). A head
+        ALARM:3 at a reset). One at rest that takes no lines is woken (``_unstick``). A head
         whose reported position has not changed for STOP_TIMEOUT while it still reports motion
         gets a cancel of its own, where the last one's hold is over, then after as long again a
         soft reset, the fault recorded (a stalled axis: the position may be lost). HalTimeout
@@ -502,7 +502,7 @@ class GrblSession:
 
     # Closing.
     def close(self) -> None:
-        """Stop the head (:meth:`stop_and_wait`), then the watchdog and the link. A stop that
+        """Stop the head (``stop_and_wait``), then the watchdog and the link. A stop that
         cannot be confirmed over a broken link is said with the fault."""
         try:
             self.stop_and_wait("stop")
@@ -518,7 +518,7 @@ class GrblSession:
         if self.link.lost:
             log.error(
                 "gantry link lost: motion could not be stopped from here; the device stops "
-                "when its planner runs dry (at most one control timestep of jogs)"
+                "when its planner runs dry (at most two control timesteps of jogs)"
             )
         self.release()
 

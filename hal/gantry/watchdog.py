@@ -3,7 +3,7 @@ command for ``limit`` seconds means the controller has stopped, and the motion m
 
 The clock starts when a step's commands have all been sent, and the watchdog never fires while a
 step is still being given: a step that waits for room in the device's receive buffer, or for the
-end of its timestep, is still commanding. The backend's thread calls :meth:`Watchdog.check`
+end of its timestep, is still commanding. The backend's thread calls ``Watchdog.check``
 every few milliseconds; tests drive the rule on a clock of their own.
 """
 
@@ -18,8 +18,8 @@ from collections.abc import Callable
 class Watchdog:
     """Whether commanded motion has gone without a new command for longer than ``limit``.
 
-    A step calls :meth:`begin` as it starts, :meth:`sent` once its commands are out (the clock
-    starts) and :meth:`end` as it returns.
+    A step calls ``begin`` as it starts, ``sent`` once its commands are out (the clock
+    starts) and ``end`` as it returns.
 
     Args:
       limit: seconds, > 0.
@@ -45,7 +45,7 @@ class Watchdog:
 
     @property
     def in_step(self) -> bool:
-        """Whether a step is under way (between :meth:`begin` and :meth:`end`)."""
+        """Whether a step is under way (between ``begin`` and ``end``)."""
         return self._in_step
 
     def begin(self) -> None:

@@ -3,9 +3,9 @@ behind socat, hal/emulator/firmware.py) and our emulator set up as the same mach
 (hal/emulator/machine.py in its 3-axis GRBL 1.1h mode), each with the camera rendering the arena
 from the device's own head position.
 
-A scenario gets a :class:`Rig`: the port and camera a user would give ``sagabot transfer``, the
+A scenario gets a ``Rig``: the port and camera a user would give ``sagabot transfer``, the
 gantry config that fits the machine, the head's true position (grbl-sim's step file, or the
-emulator's), the real-time bytes the device received, and :meth:`Rig.inject` for bytes from a
+emulator's), the real-time bytes the device received, and ``Rig.inject`` for bytes from a
 second sender on the same line (an operator's terminal, a reset button)."""
 
 from __future__ import annotations

@@ -1,0 +1,92 @@
+"""The figures and tables the documentation shows, made by the project's own commands
+(``make docs-assets``; a few minutes on two cores):
+
+- ``docs/analysis/``: ``sagabot analyse examples/evolved --out docs/analysis``, every figure of
+  the analysis page;
+- ``docs/assets/overview.png``: the README's picture, the evolved controller's trajectories in
+  the style of the paper's Figure 1 beside its network (both from the analysis);
+- ``docs/reproduce/results.md``: the reproduction's table, written from the numbers in
+  ``docs/reproduce/results.json`` (what ``sagabot reproduce`` wrote into its run directory) by
+  the code that writes it there.
+
+``--only NAME`` makes one of ``analysis``, ``overview``, ``results``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+ANALYSIS = DOCS / "analysis"
+OVERVIEW = DOCS / "assets" / "overview.png"
+RESULTS = DOCS / "reproduce"
+
+
+def analysis() -> None:
+    from sagabot.cli import main
+
+    code = main(["analyse", str(ROOT / "examples" / "evolved"), "--out", str(ANALYSIS)])
+    if code:
+        raise SystemExit(f"sagabot analyse failed ({code})")
+
+
+def overview() -> None:
+    """The trajectories (``trajectory.png``) and the network (``network.png``) side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sagabot.files.atomic import atomic_path
+
+    panels = [ANALYSIS / "trajectory.png", ANALYSIS / "network.png"]
+    for path in panels:
+        if not path.is_file():
+            raise SystemExit(f"{path} is missing: run with --only analysis first")
+    images = [plt.imread(path) for path in panels]
+    widths = [image.shape[1] / image.shape[0] for image in images]
+    figure, axes = plt.subplots(
+        1, 2, figsize=(4.2 * sum(widths), 4.2), gridspec_kw={"width_ratios": widths}
+    )
+    titles = ["four trials from starts near the wall", "the evolved network that drove them"]
+    for ax, image, title in zip(axes, images, titles, strict=True):
+        ax.imshow(image)
+        ax.set_title(title, fontsize=10)
+        ax.axis("off")
+    figure.tight_layout()
+    OVERVIEW.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(OVERVIEW) as path:
+        figure.savefig(path, format="png", dpi=110)
+    plt.close(figure)
+    print(f"overview:   {OVERVIEW.relative_to(ROOT)}")
+
+
+def results() -> None:
+    from sagabot.evolution.results import markdown
+    from sagabot.files.atomic import write_text
+
+    data = json.loads((RESULTS / "results.json").read_text())
+    text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
+    write_text(RESULTS / "results.md", text)
+    print(f"results:    {(RESULTS / 'results.md').relative_to(ROOT)}")
+
+
+MAKERS = {"analysis": analysis, "overview": overview, "results": results}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=list(MAKERS), help="make one asset only")
+    args = parser.parse_args(argv)
+    for name, make in MAKERS.items():
+        if args.only in (None, name):
+            make()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
