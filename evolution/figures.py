@@ -328,6 +328,49 @@ def plot_generalisation(
     return _save(figure, path)
 
 
+def plot_generalisation_by_experiment(
+    path: str | os.PathLike[str],
+    curves: dict[str, dict[str, Sequence[dict[str, float]]]],
+    holds: dict[str, dict[str, float | None]],
+    *,
+    trained: float,
+    share: float,
+) -> Path:
+    """One panel per experiment (``curves[experiment][population]``: ``{wall_height, mean}``
+    points), every population's mean E over wall heights; a dot where each holds down to
+    (``holds[experiment][population]``, None: nowhere), ``trained`` marked."""
+    n = len(curves)
+    columns = min(n, 2)
+    rows = -(-n // columns)
+    figure = Figure(figsize=(CURVE_SIZE[0] * columns * 0.75, CURVE_SIZE[1] * rows), dpi=DPI)
+    axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False, sharey=True)).ravel()
+    for ax, (experiment, populations) in zip(axes, curves.items(), strict=False):
+        for k, (label, points) in enumerate(populations.items()):
+            heights = [p["wall_height"] for p in points]
+            means = [p["mean"] for p in points]
+            (line,) = ax.plot(heights, means, lw=1.2, color=f"C{k % 10}", label=label)
+            lowest = holds[experiment].get(label)
+            if lowest is not None:
+                ax.plot(lowest, means[heights.index(lowest)], "o", ms=5, color=line.get_color())
+        ax.axvline(trained, color="grey", lw=0.8, ls=":")
+        ax.set_title(experiment, fontsize=10)
+        ax.set_xlabel("wall height (arena units)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    for ax in axes[::columns]:
+        ax.set_ylabel("mean E over the fresh trials")
+    axes[0].legend(fontsize="x-small", ncols=2, title="population", title_fontsize="x-small")
+    figure.suptitle(
+        f"dots: the lowest height each holds down to (every height above at least {share:.0%} "
+        f"of its mean at {trained:g}); dotted: the height evolved at",
+        fontsize=9,
+    )
+    figure.tight_layout()
+    return _save(figure, path)
+
+
 def _rphi_axes(ax: Axes, r: np.ndarray, phi: np.ndarray, title: str) -> None:
     """The paper's rφ axes: φ ("angle") across, r ("distance") up."""
     ax.set_xlim(0, 2 * np.pi)

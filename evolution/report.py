@@ -166,11 +166,11 @@ def _reproduction_sections(directory: Path) -> list[str]:
     experiments = {k: v for k, v in summary.items() if isinstance(v, dict) and k != "ablations"}
     for name, s in {**experiments, **summary.get("ablations", {})}.items():
         n = s["populations"]
-        near, holds = f"{s['near_optimal']} of {n}", f"{s['holds_up_below_15']} of {n}"
+        near, holds = f"{s['near_optimal']} of {n}", f"{s['holds_from_5']} of {n}"
         counts.append([name, near, f"{s['best_trial']['max']:.1f}", holds])
     return [
         "<h2>Reproduction</h2>"
-        + _table(["experiment", "near-optimal", "best trial", "hold up below 15"], counts)
+        + _table(["experiment", "near-optimal", "best trial", "hold from 5 to 40"], counts)
         + _table(["run", "evolved fitness", "mean E", "worst", "best trial", "tactile"], rows)
     ]
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sagabot.evolution.analysis.generalisation import generalisation
+from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_variants
 from sagabot.evolution.analysis.variants import (
     Variant,
@@ -35,7 +35,14 @@ from sagabot.evolution.config import VARYING, ExperimentConfig, config_to_dict, 
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
 from sagabot.evolution.report import write_report
-from sagabot.evolution.results import ABLATIONS_DIR, first_reaching, markdown, summarise
+from sagabot.evolution.results import (
+    ABLATIONS_DIR,
+    CURVES_FIGURE,
+    first_reaching,
+    markdown,
+    plot_curves,
+    summarise,
+)
 from sagabot.evolution.source import load_controller
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
@@ -177,6 +184,8 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
         "tactile_change": change,
         "tactile_change_ci95": [low, high],
         "generalisation": heights,
+        "holds_down_to": holds_down_to(heights),
+        "eyes": {"mount": saved.eyes.mount, "accept": saved.eyes.accept},
     }
 
 
@@ -222,5 +231,6 @@ def reproduce(
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     settings = ablations or {}
     write_text(out / "results.md", markdown(summary, scored, trials, settings))
+    plot_curves(out / CURVES_FIGURE, scored, summary)
     write_report(out)
     return results

@@ -13,25 +13,31 @@ from pathlib import Path
 
 import numpy as np
 
-from sagabot.model.params import WALL_HEIGHT
+from sagabot.evolution.analysis.generalisation import HOLD_SHARE, holds_down_to
+from sagabot.evolution.figures import plot_generalisation_by_experiment
+from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: Where the ablations' runs live within a reproduction, as ``ablations/NAME``.
 ABLATIONS_DIR = "ablations"
 #: Near-optimal: a best controller whose mean E over the fresh trials at height 15 is at least
 #: this fraction of the pose oracle's median (the best a trial allows).
 NEAR_OPTIMAL = 0.8
-#: Holds up below 15: it works at 15 (a mean E of at least this fraction of the near-optimal
-#: threshold), and at every wall height from 5 up to 15 its mean E is at least this fraction of
-#: its mean at 15.
-HOLDS_UP = 0.5
-#: *paper*: which controllers held up below height 15.
-PAPER_HOLDS_UP = "C1 no, C2 yes; the varying-height ones yes"
+#: Works at 15: a mean E there of at least this fraction of the near-optimal threshold. Only a
+#: controller that works at 15 is counted as holding at other heights (one that scores nothing
+#: anywhere would hold trivially).
+WORKS = 0.5
+#: *paper*: which controllers held at every height from 5 to 40.
+PAPER_HOLDS = "C1 no, C2 yes; the varying-height ones yes"
+#: The height the counts also hold from: the curves of evolved controllers turn below it.
+HOLD_FROM = 7.5
 #: *paper*: the share of populations that reached near-optimal behaviour ("roughly half").
 PAPER_SHARE = 0.5
 #: A run's progress, comparable across runs of different lengths: the first generation whose
 #: best fitness (the worst of its 8 trials) reached FITNESS_LEVEL, counted by REACHED_BY.
 FITNESS_LEVEL = 50.0
 REACHED_BY = 60
+#: The figure of every population's curve, beside results.md.
+CURVES_FIGURE = "generalisation.png"
 #: z of a two-sided 95% interval.
 Z95 = 1.959964
 
@@ -57,12 +63,31 @@ def share_interval(k: int, n: int) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def holds_up(heights: list[dict[str, float]], threshold: float) -> bool:
-    """Whether a controller that works at height 15 (a mean E of at least HOLDS_UP of the
-    near-optimal ``threshold``) keeps HOLDS_UP of its mean there at every lower height."""
+def held_down_to(heights: list[dict[str, float]], threshold: float) -> float | None:
+    """The lowest wall height a controller holds down to (``holds_down_to``: every height from
+    there to 40 at least HOLD_SHARE of its mean E at 15), if it works at 15 (a mean E of at
+    least WORKS of the near-optimal ``threshold``); None otherwise."""
     at_15 = next(h["mean"] for h in heights if h["wall_height"] == WALL_HEIGHT)
-    lower = [h["mean"] for h in heights if h["wall_height"] <= WALL_HEIGHT]
-    return at_15 >= HOLDS_UP * threshold and all(mean >= HOLDS_UP * at_15 for mean in lower)
+    return holds_down_to(heights) if at_15 >= WORKS * threshold else None
+
+
+def _holds(lowest: float | None, height: float) -> bool:
+    return lowest is not None and lowest <= height
+
+
+def plot_curves(
+    path: str | Path, scored: dict[str, list[dict[str, object]]], summary: dict[str, object]
+) -> Path:
+    """Every population's mean E over wall heights, one panel per experiment and ablation."""
+    curves, holds = {}, {}
+    for name, runs in scored.items():
+        counts = summary["ablations"].get(name.split("/", 1)[-1]) if "/" in name else summary[name]
+        labels = [Path(str(r["run"])).name for r in runs]
+        curves[name] = {label: r["generalisation"] for label, r in zip(labels, runs, strict=True)}
+        holds[name] = dict(zip(labels, counts["holds_down_to"], strict=True))
+    return plot_generalisation_by_experiment(
+        path, curves, holds, trained=WALL_HEIGHT, share=HOLD_SHARE
+    )
 
 
 def _spread(values: list[float]) -> dict[str, float]:
@@ -99,14 +124,19 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
     near = sum(r["mean"] >= threshold for r in runs)
     reached = [r["reached_level_at"] for r in runs if r.get("reached_level_at") is not None]
     by = sum(g <= REACHED_BY for g in reached)
-    held = sum(holds_up(r["generalisation"], threshold) for r in runs)
+    lowest = [held_down_to(r["generalisation"], threshold) for r in runs]
+    held = sum(_holds(h, WALL_HEIGHT_RANGE[0]) for h in lowest)
+    held_from = sum(_holds(h, HOLD_FROM) for h in lowest)
     return {
         "populations": n,
         "generations": max((r.get("generations", 0) for r in runs), default=0),
         "near_optimal": near,
         "near_optimal_ci95": share_interval(near, n),
-        "holds_up_below_15": held,
-        "holds_up_below_15_ci95": share_interval(held, n),
+        "holds_down_to": lowest,
+        "holds_from_5": held,
+        "holds_from_5_ci95": share_interval(held, n),
+        "holds_from_7_5": held_from,
+        "holds_from_7_5_ci95": share_interval(held_from, n),
         "reached_level_by": by,
         "reached_level_by_ci95": share_interval(by, n),
         "reached_level_at": _spread(reached),
@@ -128,6 +158,16 @@ def _share(s: dict[str, object], key: str) -> str:
     return f"{s[key]} of {s['populations']} ({low:.0%} to {high:.0%})"
 
 
+def _lowest(*experiments: dict[str, object]) -> str:
+    """Each experiment's ``holds_down_to`` values, lowest first ("none": does not hold at 40
+    or does not work at 15)."""
+    cells = []
+    for s in experiments:
+        values = sorted(s["holds_down_to"], key=lambda h: (h is None, h or 0.0))
+        cells.append(", ".join("none" if h is None else f"{h:g}" for h in values) or "none")
+    return " | ".join(cells)
+
+
 def _differences(summary: dict[str, object]) -> list[str]:
     """Where ours differs from the paper, said plainly from the numbers."""
     fixed, varying = summary["fixed"], summary["varying"]
@@ -140,15 +180,17 @@ def _differences(summary: dict[str, object]) -> list[str]:
                 f"- {name}: {s['near_optimal']} of {s['populations']} populations near-optimal, "
                 f"{side} than the paper's roughly half (95% interval {low:.0%} to {high:.0%})."
             )
-    if fixed["populations"] and not fixed["holds_up_below_15"]:
+    if fixed["populations"] and not fixed["holds_from_5"]:
         lines.append(
-            f"- fixed height: none of the {fixed['populations']} best controllers holds up below "
-            "15, where one of the paper's two (C2) did."
+            f"- fixed height: none of the {fixed['populations']} best controllers holds at every "
+            f"height from 5 to 40, where one of the paper's two (C2) did; "
+            f"{_share(fixed, 'holds_from_7_5')} hold from {HOLD_FROM:g} to 40."
         )
-    if varying["holds_up_below_15_ci95"][1] < PAPER_SHARE:
+    if varying["holds_from_5_ci95"][1] < PAPER_SHARE:
         lines.append(
-            f"- varying heights: {_share(varying, 'holds_up_below_15')} best controllers hold "
-            "up below 15, where the paper found its varying-height controllers height-invariant."
+            f"- varying heights: {_share(varying, 'holds_from_5')} best controllers hold at every "
+            f"height from 5 to 40, where the paper found its varying-height controllers "
+            f"height-invariant; {_share(varying, 'holds_from_7_5')} hold from {HOLD_FROM:g} to 40."
         )
     best = max(fixed["best_trial"]["max"], varying["best_trial"]["max"])
     if not 75 <= best <= 85:
@@ -175,17 +217,15 @@ def markdown(
     def both(key: str, fmt: str = ".1f") -> str:
         return f"{_range(fixed[key], fmt)} | {_range(varying[key], fmt)}"
 
-    def count(key: str) -> str:
-        return " | ".join(f"{s[key]} of {s['populations']}" for s in (fixed, varying))
-
     oracle, threshold = summary["oracle_median"], summary["near_optimal_threshold"]
     lines = [
         "# The paper's results, reproduced",
         "",
         f"Near-optimal: a best controller whose mean E over {trials} fresh trials at height "
         f"15 is at least {NEAR_OPTIMAL:.0%} of the pose oracle's median ({oracle:.1f}): "
-        f"{threshold:.1f}. Holds up below 15: a mean E of at least {HOLDS_UP * threshold:.1f} at "
-        f"15, and at every height from 5 to 15 at least {HOLDS_UP:.0%} of its mean at 15. "
+        f"{threshold:.1f}. Holds down to h: it works at 15 (a mean E of at least "
+        f"{WORKS * threshold:.1f} there), and at every height from h to 40 its mean E is at least "
+        f"{HOLD_SHARE:.0%} of its mean at 15 (`holds_down_to`: the lowest such h). "
         "Spreads: median (min to max) over the populations; shares with Wilson's 95% interval.",
         "",
         "| claim | the paper | fixed height 15 | heights from [5, 40] |",
@@ -200,7 +240,17 @@ def markdown(
                 ),
                 ("best single-trial E", "75-85", both("best_trial")),
                 ("tactile lesion: change of mean E", "none", both("tactile_change", "+.2f")),
-                ("hold up below height 15", PAPER_HOLDS_UP, count("holds_up_below_15")),
+                (
+                    "hold at every height from 5 to 40",
+                    PAPER_HOLDS,
+                    f"{_share(fixed, 'holds_from_5')} | {_share(varying, 'holds_from_5')}",
+                ),
+                (
+                    f"hold from {HOLD_FROM:g} to 40",
+                    "not given",
+                    f"{_share(fixed, 'holds_from_7_5')} | {_share(varying, 'holds_from_7_5')}",
+                ),
+                ("holds down to (each population)", "not given", _lowest(fixed, varying)),
                 (
                     f"first generation with fitness {FITNESS_LEVEL:g}",
                     "not given",
@@ -230,15 +280,24 @@ def markdown(
                 f"{_range(s['reached_level_at'], '.0f')} | {s['near_optimal']} of "
                 f"{s['populations']} | {_range(s['mean'])} |"
             )
+    lines += [
+        "",
+        f"![Every population's mean E over wall heights]({CURVES_FIGURE})",
+        "",
+        f"*Every population's mean E over the {trials} fresh trials at each wall height; a dot "
+        "where it holds down to.*",
+    ]
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]
     lines += [
         "",
-        "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | holds up |",
+        "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | "
+        "holds down to |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, runs in scored.items():
         for r in runs:
-            held = "yes" if holds_up(r["generalisation"], threshold) else "no"
+            lowest = held_down_to(r["generalisation"], threshold)
+            held = "none" if lowest is None else f"{lowest:g}"
             cells = [
                 f"{name}/{Path(r['run']).name}",
                 f"{r['evolved_fitness']:.1f}",

@@ -169,9 +169,11 @@ def _generalise(args: argparse.Namespace) -> int:
         if not Path(source).exists():
             raise ValueError(f"{source} does not exist: give run directories or controller JSONs")
     curves = generalise(args.sources, args.out, **_given(args, "trials", "seed"))
-    for label, points in curves.items():
-        row = "  ".join(f"{p['wall_height']:g}:{p['worst']:.0f}" for p in points)
+    for label, held in curves.items():
+        row = "  ".join(f"{p['wall_height']:g}:{p['worst']:.0f}" for p in held["heights"])
+        lowest = held["holds_down_to"]
         print(f"{label}: worst by wall height  {row}")
+        print(f"{label}: holds down to {'no height' if lowest is None else f'{lowest:g}'}")
     print(f"figure:     {Path(args.out) / 'generalisation.png'}")
     return 0
 
@@ -194,7 +196,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     for name in ("fixed", "varying"):
         s = summary[name]
         near = f"{s['near_optimal']} of {s['populations']} near-optimal"
-        rest = f"best trial {s['best_trial']['max']:.1f}, {s['holds_up_below_15']} hold up below 15"
+        held = f"{s['holds_from_5']} hold from 5 to 40, {s['holds_from_7_5']} from 7.5"
+        rest = f"best trial {s['best_trial']['max']:.1f}, {held}"
         print(f"{name}: {near}, {rest}")
     print(f"results:    {Path(args.out) / 'results.md'}")
     return 0

@@ -9,7 +9,7 @@ import pytest
 
 from sagabot.cli import main
 from sagabot.evolution.analysis.diagram import write_network_diagram
-from sagabot.evolution.analysis.generalisation import HEIGHTS, generalisation
+from sagabot.evolution.analysis.generalisation import HEIGHTS, generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import LESIONS, lesion_table, lesion_variants
 from sagabot.evolution.analysis.pruning import prune
 from sagabot.evolution.analysis.variants import Variant, run_variants, tile
@@ -90,7 +90,8 @@ def test_a_still_network_scores_the_same_at_every_wall_height(facing_the_wall):
     draws, task = facing_the_wall
     points = generalisation(Variant("still", SIDEWAYS, Network(0, [])), draws, task)
     assert [p["wall_height"] for p in points] == list(HEIGHTS)
-    assert HEIGHTS[0] == 5 and HEIGHTS[-1] == 40 and len(HEIGHTS) == 15
+    assert HEIGHTS[0] == 5 and HEIGHTS[-1] == 40 and len(HEIGHTS) == 20
+    assert {5.5, 6.0, 7.5, 8.0, 10.0, 12.5} <= set(HEIGHTS)
     assert len({(p["worst"], p["mean"]) for p in points}) == 1
 
 
@@ -135,5 +136,8 @@ def test_sagabot_generalise_draws_several_controllers_on_one_figure(tmp_path, ca
     curves = json.loads((out / "generalisation.json").read_text())
     assert list(curves) == ["evolved", "evolved (2)"]
     assert curves["evolved"] == curves["evolved (2)"]  # the same controller, the same trials
+    held = curves["evolved"]
+    assert held["holds_down_to"] == holds_down_to(held["heights"])
+    assert [p["wall_height"] for p in held["heights"]] == list(HEIGHTS)
     assert (out / "generalisation.png").is_file()
     assert "worst by wall height" in capsys.readouterr().out

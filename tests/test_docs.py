@@ -106,13 +106,20 @@ def test_a_marked_example_runs(kind, code, tmp_path):
 
 
 def test_the_reproduction_table_is_what_its_numbers_give():
-    """docs/reproduce/results.md is written from results.json by the code that writes it in a
-    run directory (``make docs-assets``), not by hand."""
-    from sagabot.evolution.results import markdown
+    """docs/reproduce's counts and results.md are written from the scores in results.json by
+    the code that writes them in a run directory (``make docs-assets``), not by hand."""
+    from sagabot.evolution.analysis.generalisation import holds_down_to
+    from sagabot.evolution.results import CURVES_FIGURE, markdown, summarise
 
     data = json.loads((DOCS / "reproduce" / "results.json").read_text())
-    text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
+    summary = summarise(data["runs"], data["summary"]["oracle_median"])
+    assert json.loads(json.dumps(summary)) == data["summary"]
+    for runs in data["runs"].values():
+        for run in runs:
+            assert run["holds_down_to"] == holds_down_to(run["generalisation"]), run["run"]
+    text = markdown(summary, data["runs"], data["trials"], data["ablations"])
     assert (DOCS / "reproduce" / "results.md").read_text() == text
+    assert (DOCS / "reproduce" / CURVES_FIGURE).is_file()
 
 
 def test_every_configuration_key_has_a_description():

@@ -7,9 +7,11 @@ import shlex
 import pytest
 
 from sagabot.cli import main
+from sagabot.evolution.analysis.generalisation import HEIGHTS, holds_down_to
 from sagabot.evolution.config import load_config
 from sagabot.evolution.experiment import Experiment
 from sagabot.evolution.reproduce import EXPERIMENTS, _run_config, reproduce
+from sagabot.evolution.results import CURVES_FIGURE
 
 TINY = {"saga.population": 4, "trials.trials": 2, "trials.steps": 8, "run.seed": 3}
 
@@ -26,10 +28,12 @@ def test_a_reproduction_writes_the_table_and_each_population_is_a_run(tmp_path, 
         for k, run in enumerate(results["runs"][name]):
             config = load_config(tmp_path / name / f"p{k}" / "config.toml")
             assert config.trials.wall_height == height and config.run.seed == 3 + k
-            assert len(run["generalisation"]) == 15
+            assert [p["wall_height"] for p in run["generalisation"]] == list(HEIGHTS)
+            assert run["holds_down_to"] == holds_down_to(run["generalisation"])
     table = (tmp_path / "results.md").read_text()
     assert "| populations near-optimal | roughly half |" in table
     assert "| fixed/p1 |" in table and "| varying/p0 |" in table
+    assert (tmp_path / CURVES_FIGURE).is_file()
 
 
 def test_an_interrupted_reproduction_resumes_to_the_same_results(tmp_path):

@@ -69,12 +69,12 @@ def test_results_say_where_ours_differs_and_what_an_ablation_changed():
 
 
 def test_results_say_when_generalisation_differs_from_the_paper():
-    """The paper: one of two fixed-height controllers (C2) held up below 15, and the
-    varying-height ones were height-invariant."""
+    """The paper: one of two fixed-height controllers (C2) held at every height from 5 to 40,
+    and the varying-height ones were height-invariant."""
 
-    def dropping(name):  # fine at 15 and above, lost below it
+    def dropping(name):  # fine from 10 up, lost below it
         run = scored_run(name, 70.0, 40)
-        run["generalisation"][:2] = [{"wall_height": h, "worst": 0, "mean": 5} for h in (5, 10)]
+        run["generalisation"][:1] = [{"wall_height": 5.0, "worst": 0, "mean": 5}]
         return run
 
     scored = {
@@ -82,11 +82,33 @@ def test_results_say_when_generalisation_differs_from_the_paper():
         "varying": [scored_run("p0", 70.0, 40)] + [dropping(f"p{k}") for k in range(1, 8)],
     }
     summary = summarise(scored, oracle=80.0)
-    assert summary["fixed"]["holds_up_below_15"] == 0
-    assert summary["varying"]["holds_up_below_15"] == 1
+    assert summary["fixed"]["holds_from_5"] == 0
+    assert summary["varying"]["holds_from_5"] == 1
+    assert summary["varying"]["holds_down_to"] == [5.0] + [10.0] * 7
     text = markdown(summary, scored, 32, {})
-    assert "- fixed height: none of the 8 best controllers holds up below 15" in text
-    assert "- varying heights: 1 of 8 (2% to 47%) best controllers hold up below 15" in text
+    assert (
+        "- fixed height: none of the 8 best controllers holds at every height from 5 to 40" in text
+    )
+    assert "- varying heights: 1 of 8 (2% to 47%) best controllers hold at every height" in text
     scored["varying"] = [scored_run(f"p{k}", 70.0, 40) for k in range(8)]
     text = markdown(summarise(scored, oracle=80.0), scored, 32, {})
-    assert "best controllers hold up below 15" not in text
+    assert "best controllers hold at every height" not in text
+
+
+def test_a_controller_holds_down_to_the_lowest_height_of_an_unbroken_run():
+    """holds_down_to: every height from it up to 40 at least 80% of the mean at 15; a dip
+    anywhere above breaks the run; a controller that scores little at 15 holds nowhere."""
+    from sagabot.evolution.analysis.generalisation import holds_down_to
+    from sagabot.evolution.results import held_down_to
+
+    def curve(means):
+        return [{"wall_height": h, "worst": m, "mean": m} for h, m in means.items()]
+
+    flat_from_7_5 = curve({5.0: 9.0, 6.0: 40.0, 7.5: 65.0, 10.0: 66.0, 15.0: 66.0, 40.0: 66.0})
+    assert holds_down_to(flat_from_7_5) == 7.5
+    c1_like = curve({5.0: 0.0, 12.5: 60.0, 15.0: 72.0, 17.5: 60.0, 20.0: 50.0, 40.0: 50.0})
+    assert holds_down_to(c1_like) is None  # 50 at 40 is under 80% of 72
+    dip = curve({5.0: 70.0, 10.0: 20.0, 15.0: 70.0, 40.0: 70.0})
+    assert holds_down_to(dip) == 15.0
+    assert held_down_to(curve({5.0: 20.0, 15.0: 20.0, 40.0: 20.0}), threshold=65.0) is None
+    assert held_down_to(curve({5.0: 60.0, 15.0: 66.0, 40.0: 66.0}), threshold=65.0) == 5.0

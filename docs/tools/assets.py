@@ -5,9 +5,9 @@
   the analysis page;
 - ``docs/assets/overview.png``: the README's picture, the evolved controller's trajectories in
   the style of the paper's Figure 1 beside its network (both from the analysis);
-- ``docs/reproduce/results.md``: the reproduction's table, written from the numbers in
-  ``docs/reproduce/results.json`` (what ``sagabot reproduce`` wrote into its run directory) by
-  the code that writes it there.
+- ``docs/reproduce/``: the reproduction's counts, table and curves, written from the scores
+  in ``docs/reproduce/results.json`` (what ``sagabot reproduce`` wrote into its run directory)
+  by the code that writes them there.
 
 ``--only NAME`` makes one of ``analysis``, ``overview``, ``results``.
 """
@@ -66,12 +66,21 @@ def overview() -> None:
 
 
 def results() -> None:
-    from sagabot.evolution.results import markdown
+    """results.json's counts, results.md and the curves figure from the scores in results.json
+    (each best's E at every wall height), by the code that writes them in a run directory."""
+    from sagabot.evolution.analysis.generalisation import holds_down_to
+    from sagabot.evolution.results import CURVES_FIGURE, markdown, plot_curves, summarise
     from sagabot.files.atomic import write_text
 
     data = json.loads((RESULTS / "results.json").read_text())
+    for runs in data["runs"].values():
+        for run in runs:
+            run["holds_down_to"] = holds_down_to(run["generalisation"])
+    data["summary"] = summarise(data["runs"], data["summary"]["oracle_median"])
+    write_text(RESULTS / "results.json", json.dumps(data, indent=1) + "\n")
     text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
     write_text(RESULTS / "results.md", text)
+    plot_curves(RESULTS / CURVES_FIGURE, data["runs"], data["summary"])
     print(f"results:    {(RESULTS / 'results.md').relative_to(ROOT)}")
 
 

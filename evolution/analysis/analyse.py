@@ -21,7 +21,7 @@ import numpy as np
 
 from sagabot.evolution.analysis import rphi
 from sagabot.evolution.analysis.diagram import write_network_diagram
-from sagabot.evolution.analysis.generalisation import generalisation
+from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_table, lesion_variants
 from sagabot.evolution.analysis.pruning import TOLERANCE, prune
 from sagabot.evolution.analysis.variants import (
@@ -240,8 +240,10 @@ def generalise(
     seed: int = 0,
 ) -> dict[str, list[dict[str, float]]]:
     """Several controllers' fitness over wall heights on one figure (the paper's C1 against C2
-    against a varying-height controller): ``out``/generalisation.png and generalisation.json.
-    Every controller meets the same trials."""
+    against a varying-height controller): ``out``/generalisation.png and generalisation.json
+    (for each controller: ``heights``, its ``{wall_height, worst, mean}`` points, and
+    ``holds_down_to``, the lowest height from which every height up to 40 keeps at least 80%
+    of its mean E at 15, None where none does). Every controller meets the same trials."""
     out = Path(out)
     curves = {}
     for source in sources:
@@ -252,8 +254,19 @@ def generalise(
         variant = Variant(label, saved.eyes, saved.network)
         curves[label] = generalisation(variant, draws, task, saved.config.network)
     plot_generalisation(out / "generalisation.png", curves)
-    write_text(out / "generalisation.json", json.dumps(curves, indent=1) + "\n")
-    return curves
+    held = {label: _held(points) for label, points in curves.items()}
+    write_text(out / "generalisation.json", json.dumps(held, indent=1) + "\n")
+    return held
+
+
+def _held(points: list[dict[str, float]]) -> dict[str, object]:
+    """A controller's curve with the lowest height it holds down to."""
+    lowest = holds_down_to(points)
+    return {
+        "holds_down_to": lowest,
+        "holds_from_7_5": lowest is not None and lowest <= 7.5,
+        "heights": points,
+    }
 
 
 def _label(source: Path, taken: dict[str, object]) -> str:
