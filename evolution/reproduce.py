@@ -23,6 +23,7 @@ import numpy as np
 
 from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_variants
+from sagabot.evolution.analysis.sampling import sampling
 from sagabot.evolution.analysis.variants import (
     Variant,
     change_interval,
@@ -171,6 +172,7 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
     scores = run_variants([original, tactile], tile(draws, 2), task, params)
     change, low, high = change_interval(scores[0].scores, scores[1].scores)
     heights = generalisation(original, draws, task, params)
+    seen = sampling(original, draws, task, params, curve=heights)
     best = json.loads((directory / "best.json").read_text())
     return {
         "run": str(directory),
@@ -186,6 +188,7 @@ def score_best(directory: Path, trials: int) -> dict[str, object]:
         "generalisation": heights,
         "holds_down_to": holds_down_to(heights),
         "eyes": {"mount": saved.eyes.mount, "accept": saved.eyes.accept},
+        "sampling": {k: v for k, v in seen.items() if k not in ("curve", "holds_down_to")},
     }
 
 

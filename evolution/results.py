@@ -158,6 +158,56 @@ def _share(s: dict[str, object], key: str) -> str:
     return f"{s[key]} of {s['populations']} ({low:.0%} to {high:.0%})"
 
 
+def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
+    """Each best's eyes beside what they read at the centre and its E at the table's heights,
+    under the paper's 4 x 4 sampling and under 8 x 8 (the scoring only); runs scored without it
+    are left out."""
+    rows = [(name, r) for name, runs in scored.items() for r in runs if "sampling" in r]
+    if not rows:
+        return []
+    heights = rows[0][1]["sampling"]["heights"]
+    extents = rows[0][1]["sampling"]["wall_extent_deg"]
+    at = ", ".join(f"{h:g}" for h in heights)
+    geometry = "; ".join(
+        f"{h:g}: {-below:.1f}° to +{above:.1f}°"
+        for h, (below, above) in zip(heights, extents, strict=True)
+    )
+    lines = [
+        "",
+        "Sampling: each best's eyes, the angle of its sample rows nearest the optical axis "
+        "(a/8 of its acceptance angle a under 4 x 4, a/16 under 8 x 8), the left eye's reading "
+        f"at the arena's centre and its mean E at heights {at}, under the paper's 4 x 4 "
+        "sampling and under 8 x 8 (the scoring only: the controllers evolved under 4 x 4). "
+        f"From the centre the wall spans, by height, {geometry} about an eye's axis: where a/8 "
+        "exceeds both, no row of 4 x 4 meets the wall.",
+        "",
+        "| run | mount | accept | a/8 | centre reading 4 x 4 | centre reading 8 x 8 | "
+        "mean E, 4 x 4 | mean E, 8 x 8 | holds down to, 4 x 4 / 8 x 8 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, r in rows:
+        seen = r["sampling"]
+        coarse = {p["wall_height"]: p["mean"] for p in r["generalisation"]}
+        fine = {p["wall_height"]: p["mean"] for p in seen["fine_curve"]}
+
+        def lowest(h: float | None) -> str:
+            return "none" if h is None else f"{h:g}"
+
+        cells = [
+            f"{name}/{Path(str(r['run'])).name}",
+            f"{seen['mount_deg']:.0f}°",
+            f"{seen['accept_deg']:.0f}°",
+            f"{seen['nearest_row_deg']:.1f}°",
+            ", ".join(f"{v * 16:.0f}/16" for v in seen["centre"]),
+            ", ".join(f"{v * 64:.0f}/64" for v in seen["fine_centre"]),
+            ", ".join(f"{coarse[h]:.1f}" for h in heights),
+            ", ".join(f"{fine[h]:.1f}" for h in heights),
+            f"{lowest(r.get('holds_down_to'))} / {lowest(seen['fine_holds_down_to'])}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def _lowest(*experiments: dict[str, object]) -> str:
     """Each experiment's ``holds_down_to`` values, lowest first ("none": does not hold at 40
     or does not work at 15)."""
@@ -287,6 +337,7 @@ def markdown(
         f"*Every population's mean E over the {trials} fresh trials at each wall height; a dot "
         "where it holds down to.*",
     ]
+    lines += _sampling_table(scored)
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]
     lines += [
         "",

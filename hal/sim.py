@@ -10,6 +10,7 @@ from mujoco.batch import SimulationError
 from sagabot.hal.api import Backend, HalError, HalFault, Sensors
 from sagabot.hal.checks import checked_array, checked_poses
 from sagabot.model import noise
+from sagabot.model.eyes import SUPERSAMPLE
 from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldParams
 from sagabot.model.world import ALL, World, WorldDiverged
 
@@ -47,6 +48,11 @@ class SimBackend(Backend):
             raise ValueError(f"nthread must be an int >= 0 (0: all CPUs), got {nthread!r}")
         if photo_mode not in ("rays", "camera"):
             raise ValueError(f"photo_mode must be 'rays' or 'camera', got {photo_mode!r}")
+        if photo_mode == "camera" and config is not None and config.supersample != SUPERSAMPLE:
+            raise ValueError(
+                "photo_mode 'camera' samples the paper's 4 x 4 directions, got "
+                f"config.supersample = {config.supersample}"
+            )
         self.world = World(self.n, config=config, nthread=nthread)
         self.control_dt = self.world.config.control_dt
         self.photo_mode = photo_mode

@@ -16,12 +16,22 @@ import numpy as np
 
 from sagabot.model.params import ACCEPT_RANGE, EYE_HEIGHT, MOUNT_RANGE, ROBOT_RADIUS
 
+#: *paper*: 4 x 4 sample directions per photoreceptor (``WorldParams.supersample`` may ask for
+#: more, to measure what the sampling costs).
 SUPERSAMPLE = 4
 SAMPLES = SUPERSAMPLE * SUPERSAMPLE
 LEVELS = SAMPLES + 1
-_GRID = (np.arange(SUPERSAMPLE) + 0.5) / SUPERSAMPLE - 0.5
-#: (16, 2) azimuth and elevation offsets in units of the acceptance angle; azimuth varies fastest.
-SAMPLE_OFFSETS = np.stack(np.meshgrid(_GRID, _GRID[::-1]), axis=-1).reshape(SAMPLES, 2)
+
+
+def sample_offsets(supersample: int = SUPERSAMPLE) -> np.ndarray:
+    """(s², 2) azimuth and elevation offsets in units of the acceptance angle of s x s regular
+    supersampling, at (i + 1/2)/s - 1/2; azimuth varies fastest."""
+    grid = (np.arange(supersample) + 0.5) / supersample - 0.5
+    return np.stack(np.meshgrid(grid, grid[::-1]), axis=-1).reshape(supersample * supersample, 2)
+
+
+#: (16, 2) the paper's offsets.
+SAMPLE_OFFSETS = sample_offsets()
 
 __all__ = [
     "ACCEPT_RANGE",
@@ -39,22 +49,27 @@ def eye_axes(mount: np.ndarray) -> np.ndarray:
     return np.stack([mount, -mount], axis=-1)
 
 
-def sample_angles(accept: np.ndarray) -> np.ndarray:
-    """(N, 16, 2) azimuth and elevation of each sample relative to its optical axis."""
+def sample_angles(accept: np.ndarray, supersample: int = SUPERSAMPLE) -> np.ndarray:
+    """(N, s², 2) azimuth and elevation of each sample relative to its optical axis (s x s
+    samples; the paper's 4 x 4 by default)."""
     accept = np.asarray(accept, dtype=np.float64)
-    return accept[:, None, None] * SAMPLE_OFFSETS[None, :, :]
+    offsets = SAMPLE_OFFSETS if supersample == SUPERSAMPLE else sample_offsets(supersample)
+    return accept[:, None, None] * offsets[None, :, :]
 
 
-def eye_rays_body(mount: np.ndarray, accept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def eye_rays_body(
+    mount: np.ndarray, accept: np.ndarray, supersample: int = SUPERSAMPLE
+) -> tuple[np.ndarray, np.ndarray]:
     """Sample rays of both photoreceptors in the body frame, arena units.
 
     Args:
       mount: (N,) mounting angles, radians.
       accept: (N,) acceptance angles, radians.
+      supersample: s, for s x s sample directions (the paper's 4).
 
     Returns:
       origins (N, 2, 3): each photoreceptor's position, left then right.
-      directions (N, 2, 16, 3): unit sample directions.
+      directions (N, 2, s², 3): unit sample directions.
     """
     axes = eye_axes(mount)
     origins = np.stack(
@@ -65,7 +80,7 @@ def eye_rays_body(mount: np.ndarray, accept: np.ndarray) -> tuple[np.ndarray, np
         ],
         axis=-1,
     )
-    offsets = sample_angles(accept)
+    offsets = sample_angles(accept, supersample)
     az = axes[:, :, None] + offsets[:, None, :, 0]
     el = np.broadcast_to(offsets[:, None, :, 1], az.shape)
     directions = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)

@@ -90,6 +90,11 @@ class WorldParams:
     circle of radius 20, so the corners stand 20 / cos(pi / 36) = 20.08 from the centre. Ray
     casting costs grow with the number of geoms: 36 panels keep sensing within 25% of physics."""
     wall_height_max: float = WALL_HEIGHT_RANGE[1]
+    # *paper*: the photoreceptors' sampling.
+    supersample: int = 4
+    """s: each photoreceptor reads s x s sample directions across its acceptance angle (the
+    paper's 4 x 4, 17 levels); more measures what the sampling costs a controller (its value is
+    then one of s² + 1 levels, which a network evolved at 4 x 4 has not met)."""
     # Open: how the physics is integrated (``sagabot bench fidelity`` holds each choice to a fine
     # reference).
     integrator: str = "Euler"
@@ -126,6 +131,10 @@ class WorldParams:
             value = getattr(self, name)
             if not (is_number(value) and value > 0):
                 raise ValueError(f"WorldParams.{name} must be a positive number, got {value!r}")
+        if not (is_int(self.supersample) and 1 <= self.supersample <= 64):
+            raise ValueError(
+                f"WorldParams.supersample must be an integer in [1, 64], got {self.supersample!r}"
+            )
         if not (is_int(self.substeps) and self.substeps >= 1):
             raise ValueError(f"WorldParams.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):

@@ -174,6 +174,11 @@ class World:
         self.batch.forward()
 
     @property
+    def samples(self) -> int:
+        """Sample directions per photoreceptor (``config.supersample`` squared; the paper's 16)."""
+        return self.config.supersample**2
+
+    @property
     def steps(self) -> int:
         """Control timesteps taken since the reset (by the robots furthest on)."""
         return int(self._clock.max()) if self.n else 0
@@ -182,9 +187,9 @@ class World:
         """Set each robot's mounting and acceptance angle, (N,) radians each."""
         self.mount = np.asarray(mount, dtype=np.float64).copy()
         self.accept = np.asarray(accept, dtype=np.float64).copy()
-        origins, directions = eyes.eye_rays_body(self.mount, self.accept)
+        origins, directions = eyes.eye_rays_body(self.mount, self.accept, self.config.supersample)
         self._eye_origins = origins * self.config.scale
-        self._eye_dirs = directions.reshape(self.n, 2 * eyes.SAMPLES, 3)
+        self._eye_dirs = directions.reshape(self.n, 2 * self.samples, 3)
         # The same, one array per axis shaped eye, sample, robot, for the sight's fast path.
         self._eye_origin_axes = tuple(self._eye_origins[..., i].T.copy() for i in range(3))
         self._eye_dir_axes = tuple(directions[..., i].transpose(1, 2, 0).copy() for i in range(3))
@@ -234,12 +239,12 @@ class World:
             q, eye_origins, eye_dirs = q[rows], eye_origins[rows], eye_dirs[rows]
         rot_t = quat_to_mat(q[:, 3:7]).transpose(0, 2, 1)
         origins = eye_origins @ rot_t + q[:, None, :3]
-        directions = (eye_dirs @ rot_t).reshape(len(q), 2, eyes.SAMPLES, 3)
+        directions = (eye_dirs @ rot_t).reshape(len(q), 2, self.samples, 3)
         return origins, directions
 
     def photo(self, rows: slice = ALL) -> np.ndarray:
         """(R, 2) left and right photoreceptor values of the robots ``rows``, each one of the 17
-        levels k/16.
+        levels k/16 (k/s² of s x s samples, ``config.supersample``).
 
         Exactly what ``Batch.ray`` gives for the eye rays (``eye_rays``): the arena's geometry
         decides every sample it can (``sagabot.model.sight``), and the rays of the robots with
@@ -256,7 +261,7 @@ class World:
         if unsure.any():
             cast = np.flatnonzero(unsure)
             white[:, :, cast] = self.cast_sight(cast + rows.indices(self.n)[0]).transpose(1, 2, 0)
-        return np.ascontiguousarray(white.sum(axis=1).T) / eyes.SAMPLES
+        return np.ascontiguousarray(white.sum(axis=1).T) / self.samples
 
     def cast_sight(self, rows: np.ndarray | None = None) -> np.ndarray:
         """(R, 2, 16) whether each sample of the robots ``rows`` (default: all) sees white, by
@@ -265,12 +270,12 @@ class World:
         n = len(origins)
         with self._calls:
             _, geomid = self.batch.ray(
-                np.repeat(origins, eyes.SAMPLES, axis=1),
-                directions.reshape(n, 2 * eyes.SAMPLES, 3),
+                np.repeat(origins, self.samples, axis=1),
+                directions.reshape(n, 2 * self.samples, 3),
                 geomgroup=self._geomgroup,
                 ids=rows,
             )
-        return self._white[geomid].reshape(n, 2, eyes.SAMPLES)
+        return self._white[geomid].reshape(n, 2, self.samples)
 
 
 __all__ = ["ALL", "World", "WorldDiverged", "quat_to_mat", "quat_to_yaw"]

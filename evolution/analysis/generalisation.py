@@ -8,7 +8,7 @@ import numpy as np
 from sagabot.evolution.analysis.variants import Score, Variant, run_variants, tile
 from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.task import Task, TrialDraws
-from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
+from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldParams
 
 #: *paper*: wall heights 5 to 40. Ours every 0.5 from 5 to 8, where the curves of evolved
 #: controllers turn (the wall leaves the photoreceptors' rays there), then every 2.5 from 10.
@@ -27,13 +27,14 @@ def generalisation(
     task: Task,
     params: NetworkParams | None = None,
     heights: tuple[float, ...] = HEIGHTS,
+    world: WorldParams | None = None,
 ) -> list[dict[str, float]]:
     """``{wall_height, worst, mean}`` at each height: the (1, T) ``draws``' starts and noise at
-    every height."""
+    every height (in a world of ``world``'s parameters: the defaults when None)."""
     at_heights = tile(draws, len(heights))
     walls = np.repeat(np.asarray(heights, dtype=np.float64)[:, None], draws.shape[1], axis=1)
     at_heights = TrialDraws(at_heights.poses, walls, at_heights.seeds)
-    scores: list[Score] = run_variants([variant] * len(heights), at_heights, task, params)
+    scores: list[Score] = run_variants([variant] * len(heights), at_heights, task, params, world)
     return [{"wall_height": float(h), **s.to_dict()} for h, s in zip(heights, scores, strict=True)]
 
 

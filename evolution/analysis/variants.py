@@ -18,6 +18,7 @@ from sagabot.evolution.controller.network import N_INPUTS, Network, NetworkParam
 from sagabot.evolution.task import Task, TrialDraws, TrialParams
 from sagabot.evolution.trial import TrialTrace, run_trial
 from sagabot.hal.sim import SimBackend
+from sagabot.model.params import WorldParams
 
 #: Resamples of the bootstrap intervals, and their fixed seed (the intervals are reproducible).
 BOOTSTRAP_RESAMPLES = 2000
@@ -69,15 +70,21 @@ def run_variants(
     draws: TrialDraws,
     task: Task,
     params: NetworkParams | None = None,
+    world: WorldParams | None = None,
 ) -> list[Score]:
-    """Each variant's scores on its row of ``draws`` (K, T), all K x T robots as one batch."""
+    """Each variant's scores on its row of ``draws`` (K, T), all K x T robots as one batch (in
+    a world of ``world``'s parameters: the defaults when None)."""
     k, trials = draws.shape
-    scores = _trace(variants, draws, task, params).score.reshape(k, trials)
+    scores = _trace(variants, draws, task, params, world).score.reshape(k, trials)
     return [Score(row) for row in scores]
 
 
 def _trace(
-    variants: Sequence[Variant], draws: TrialDraws, task: Task, params: NetworkParams | None
+    variants: Sequence[Variant],
+    draws: TrialDraws,
+    task: Task,
+    params: NetworkParams | None,
+    world: WorldParams | None = None,
 ) -> TrialTrace:
     """The trace of every variant's trials, variant k on row k of ``draws`` (K, T), one batch."""
     k, trials = draws.shape
@@ -91,7 +98,7 @@ def _trace(
         trials=trials,
         silenced=np.stack([v.silenced for v in variants]),
     )
-    with SimBackend(k * trials) as robots:
+    with SimBackend(k * trials, config=world) as robots:
         return run_trial(robots, controller, task, draws, activity=False)
 
 
