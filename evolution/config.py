@@ -63,6 +63,8 @@ class RunParams:
 
 @dataclasses.dataclass(frozen=True)
 class GenotypeParams:
+    """Generation 0's network chromosomes."""
+
     initial_bits: int = INITIAL_BITS
     """Network chromosome length in generation 0 (*paper*: about 1000)."""
     initial_junk: float = INITIAL_JUNK

@@ -241,8 +241,8 @@ def plot_activity(
     t = np.arange(1, len(motors) + 1)
     speed = np.hypot(*np.diff(poses[:, :2], axis=0).T) / dt
     rows = [
-        ("velocity", speed, None),
-        ("orientation", np.unwrap(poses[1:, 2]), None),
+        ("velocity\n(units/s)", speed, None),
+        ("orientation\n(rad)", np.unwrap(poses[1:, 2]), None),
         ("left eye", photo[:, 0], (0, 1)),
         ("right eye", photo[:, 1], (0, 1)),
         ("left wheel", motors[:, 0], (-1, 1)),
@@ -320,10 +320,15 @@ def plot_generalisation(
     if trained is not None:
         ax.axvline(trained, color="grey", lw=0.8, ls=":")
     ax.set_xlabel("wall height (arena units)")
-    ax.set_ylabel("E: worst trial (solid), mean (dashed)")
+    ax.set_ylabel("E over the trials")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
+    styles = [
+        Line2D([], [], color="black", marker="o", ms=3, label="worst trial"),
+        Line2D([], [], color="black", ls="--", alpha=0.7, label="mean"),
+    ]
+    handles = ax.get_legend_handles_labels()[0]
+    ax.legend(handles=handles + styles, fontsize="small")
     figure.tight_layout()
     return _save(figure, path)
 
@@ -387,10 +392,24 @@ def _cell_edges(values: np.ndarray) -> np.ndarray:
     return np.append(values - step / 2, values[-1] + step / 2)
 
 
+def _wrapped(phi: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """φ's cell edges and ``values`` (R, Φ, ...) with the first φ column repeated at φ + 2π:
+    φ is periodic, so the cells cover the whole axis from 0 to 2π (the first one straddles
+    0, and its other half closes the axis at 2π)."""
+    step = phi[1] - phi[0]
+    edges = np.append(phi - step / 2, [phi[-1] + step / 2, phi[0] + 2 * np.pi + step / 2])
+    return edges, np.concatenate([values, values[:, :1]], axis=1)
+
+
+def _cells(ax: Axes, r: np.ndarray, phi: np.ndarray, values: np.ndarray, **style: object):
+    """``values`` (R, Φ) as cells over (r, φ), the φ axis closed at 2π."""
+    phi_edges, wrapped = _wrapped(phi, values)
+    return ax.pcolormesh(phi_edges, _cell_edges(r), wrapped, **style)
+
+
 def _faint(ax: Axes, r: np.ndarray, phi: np.ndarray, values: np.ndarray) -> None:
     """A photoreceptor's intensity, faint, as the background of a field or of paths."""
-    edges = (_cell_edges(phi), _cell_edges(r))
-    ax.pcolormesh(*edges, values, cmap="gray", vmin=0, vmax=1, alpha=0.35)
+    _cells(ax, r, phi, values, cmap="gray", vmin=0, vmax=1, alpha=0.35)
 
 
 def plot_rphi_intensity(
@@ -399,16 +418,21 @@ def plot_rphi_intensity(
     phi: np.ndarray,
     maps: dict[str, np.ndarray],
 ) -> Path:
-    """One panel per map (R, F) of a photoreceptor's value over its (r, φ): black 0, white 1
-    (as the paper's Figures 9 and 10); grey hatching where no pose puts the eye."""
-    figure = Figure(figsize=(RPHI_PANEL[0] * len(maps), RPHI_PANEL[1]), layout="constrained")
-    axes = figure.subplots(1, len(maps), squeeze=False)[0]
-    for ax, (title, values) in zip(axes, maps.items(), strict=True):
+    """One panel per map (R, F) of a photoreceptor's value over its (r, φ), two to a row:
+    black 0, white 1 (as the paper's Figures 9 and 10), one colour bar; tan where no pose puts
+    the eye."""
+    columns = min(2, len(maps))
+    rows = -(-len(maps) // columns)
+    size = (RPHI_PANEL[0] * columns, RPHI_PANEL[1] * rows)
+    figure = Figure(figsize=size, layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    for ax, (title, values) in zip(axes, maps.items(), strict=False):
         ax.set_facecolor(UNREACHABLE)
-        edges = (_cell_edges(phi), _cell_edges(r))
-        mesh = ax.pcolormesh(*edges, values, cmap="gray", vmin=0, vmax=1)
+        mesh = _cells(ax, r, phi, values, cmap="gray", vmin=0, vmax=1)
         _rphi_axes(ax, r, phi, title)
-    figure.colorbar(mesh, ax=axes, shrink=0.8, label="photoreceptor value")
+    for ax in axes[len(maps) :]:
+        ax.set_visible(False)
+    figure.colorbar(mesh, ax=axes, shrink=0.6, label="photoreceptor value (0 black, 1 white)")
     return _save(figure, path)
 
 
@@ -423,16 +447,33 @@ def plot_rphi_regions(
 ) -> Path:
     """The left eye's (r, φ) coloured by the (left, right) input pair seen there (Figure 11):
     the hue is the left value, the lightness the right value."""
-    figure = Figure(figsize=RPHI_PANEL, layout="constrained")
-    ax = figure.add_subplot()
+    figure = Figure(figsize=(RPHI_PANEL[0] * 1.3, RPHI_PANEL[1]), layout="constrained")
+    ax, key = figure.subplots(1, 2, width_ratios=(4, 1))
     ax.set_facecolor(UNREACHABLE)
     colours = _pair_colours(pairs)
     image = np.where(labels[..., None] >= 0, colours[np.maximum(labels, 0)], np.nan)
-    phi_edges, r_edges = _cell_edges(phi), _cell_edges(r)
+    phi_edges, wrapped = _wrapped(phi, image)
+    r_edges = _cell_edges(r)
     extent = (phi_edges[0], phi_edges[-1], r_edges[0], r_edges[-1])  # as pcolormesh's cells
-    ax.imshow(image, origin="lower", aspect="auto", interpolation="nearest", extent=extent)
+    ax.imshow(wrapped, origin="lower", aspect="auto", interpolation="nearest", extent=extent)
     _rphi_axes(ax, r, phi, f"{title}: {len(pairs)} regions")
+    _pair_key(key)
     return _save(figure, path)
+
+
+def _pair_key(key: Axes) -> None:
+    """The regions' key: the colour of every (left, right) pair of values."""
+    levels = np.linspace(0, 1, 17)
+    left, right = np.meshgrid(levels, levels, indexing="xy")
+    grid = _pair_colours(np.column_stack([left.ravel(), right.ravel()])).reshape(17, 17, 4)
+    key.imshow(grid, origin="lower", extent=(0, 1, 0, 1), interpolation="nearest")
+    key.set_box_aspect(1)
+    key.set_xlabel("left eye", fontsize=7)
+    key.set_ylabel("right eye", fontsize=7)
+    key.set_xticks([0, 1])
+    key.set_yticks([0, 1])
+    key.tick_params(labelsize=6)
+    key.set_title("key: the pair\nof values seen", fontsize=7)
 
 
 def _pair_colours(pairs: np.ndarray) -> np.ndarray:
@@ -468,10 +509,11 @@ def plot_rphi_field(
     scale = np.where(length > 0, FIELD_ARROW / np.maximum(length, 1e-12), 0.0)
     u, v = dphi * scale * 2 * np.pi, dr * scale * (r[-1] - r[0])
     arrows = {"angles": "xy", "scale_units": "xy", "scale": 1.0, "pivot": "mid"}
-    ax.quiver(pp, rr, u, v, length, cmap="viridis", width=0.003, headwidth=3.0, **arrows)
+    quiver = ax.quiver(pp, rr, u, v, length, cmap="viridis", width=0.003, headwidth=3.0, **arrows)
     if len(attractors):
         ax.plot(attractors[:, 1], attractors[:, 0], "x", color="red", ms=12, mew=3)
     _rphi_axes(ax, r, phi, title)
+    figure.colorbar(quiver, ax=ax, shrink=0.8, label="speed of the move, (r/20, φ/2π) a step")
     return _save(figure, path)
 
 
@@ -491,13 +533,22 @@ def plot_rphi_trajectories(
     ax = figure.add_subplot()
     ax.set_facecolor(UNREACHABLE)
     _faint(ax, r, phi, background)
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    # One colour a trial from a continuous map, so that no two of many trials share one.
+    norm = Normalize(0, max(len(trajectories) - 1, 1))
+    cmap = colormaps["turbo"]
     for k, path_rphi in enumerate(trajectories):
         values = np.array(path_rphi, dtype=np.float64)
         jumps = np.abs(np.diff(values[:, 1])) > np.pi
         values = np.insert(values, np.flatnonzero(jumps) + 1, np.nan, axis=0)
-        ax.plot(values[:, 1], values[:, 0], color=f"C{k % 10}", lw=1.0)
-        ax.plot(path_rphi[0, 1], path_rphi[0, 0], "o", mfc="none", mec=f"C{k % 10}")
+        colour = cmap(norm(k))
+        ax.plot(values[:, 1], values[:, 0], color=colour, lw=1.0)
+        ax.plot(path_rphi[0, 1], path_rphi[0, 0], "o", mfc="none", mec=colour)
     if len(attractors):
         ax.plot(attractors[:, 1], attractors[:, 0], "x", color="red", ms=12, mew=3)
     _rphi_axes(ax, r, phi, title)
+    figure.colorbar(ScalarMappable(norm, cmap), ax=ax, shrink=0.8, label="trial (o: its start)")
     return _save(figure, path)

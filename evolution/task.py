@@ -33,10 +33,11 @@ NEAR_WALL_RADII = (14.0, 17.0)
 
 @dataclasses.dataclass(frozen=True)
 class FitnessParams:
-    """The constants of E (the ``[fitness]`` table). Bad values raise ValueError."""
+    """The constants of E (the ``[fitness]`` table): E = the sum over a trial's timesteps of
+    exp(-s (r / 18)^2), r the robot's distance from the centre."""
 
     s: float = SCALE
-    """*paper*: the scale factor of E."""
+    """*paper*: the scale factor s of E (16)."""
     normalised: bool = True
     """Divide |r| by 18 first (docs/concepts/model.md, "Scoring: distances over 18"); false: raw
     arena units, which score almost nothing beyond half a unit from the centre."""
@@ -54,8 +55,9 @@ PAPER_FITNESS = FitnessParams()
 
 @dataclasses.dataclass(frozen=True)
 class TrialParams:
-    """How trials are set up (the ``[trials]`` table). ``wall_height`` None draws each trial's
-    height uniformly from ``wall_range`` (the paper's generalisation experiments)."""
+    """How trials are set up (the ``[trials]`` table). A "varying" ``wall_height`` (None here)
+    draws each trial's height uniformly from ``wall_range`` (the paper's generalisation
+    experiments)."""
 
     trials: int = TRIALS
     """Trials per individual, each from a fresh start; fitness is the worst (*paper*: 8)."""

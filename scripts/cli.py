@@ -146,6 +146,16 @@ def _analyse(args: argparse.Namespace) -> int:
     low = min(heights, key=lambda h: h["worst"])
     span = f"{heights[0]['wall_height']:g}-{heights[-1]['wall_height']:g}"
     print(f"wall heights {span}: lowest worst {low['worst']:.2f} at {low['wall_height']:g}")
+    seen = r["sampling"]
+    lowest = r["holds_down_to"]
+    print(
+        f"eyes: mount {seen['mount_deg']:.0f}°, accept {seen['accept_deg']:.0f}° (rows "
+        f"{seen['nearest_row_deg']:.1f}° off the axis); holds down to "
+        f"{'no height' if lowest is None else f'{lowest:g}'}; left eye at the centre, wall "
+        + ", ".join(
+            f"{h:g}: {v * 16:.0f}/16" for h, v in zip(seen["heights"], seen["centre"], strict=True)
+        )
+    )
     state = r["rphi"]
     near = ", ".join(
         f"r {a['r']:.1f} φ {a['phi']:.2f} ({a['share']:.0%})" for a in state["attractors"][:3]
@@ -582,7 +592,7 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--out", default="out/trial", help="output folder (default: out/trial)")
     trial.add_argument("--seed", type=_non_negative, help="start pose and noise seed (default 1)")
     trial.add_argument("--steps", type=_positive_int, help="control timesteps (default 100)")
-    trial.add_argument("--wall-height", type=_positive_float, help="default 15")
+    trial.add_argument("--wall-height", type=_positive_float, help="the wall's height (default 15)")
     trial.add_argument(
         "--format", dest="video_format", choices=("webm", "mp4"), help="video (default webm)"
     )
@@ -630,7 +640,12 @@ def build_parser() -> argparse.ArgumentParser:
         "transfer", help="run an evolved controller on the gantry (or sim) and compare with sim"
     )
     transfer.add_argument("source", help="a run directory (its best.json) or a genotype JSON")
-    transfer.add_argument("--backend", choices=("gantry", "sim"), default="gantry")
+    transfer.add_argument(
+        "--backend",
+        choices=("gantry", "sim"),
+        default="gantry",
+        help="where the controller runs: the gantry (default) or the simulator",
+    )
     transfer.add_argument("--port", help="the gantry's serial port (a path or a pyserial URL)")
     transfer.add_argument("--camera", help="camera: a device index, a video file or a URL")
     transfer.add_argument(
@@ -642,7 +657,9 @@ def build_parser() -> argparse.ArgumentParser:
     transfer.add_argument(
         "--start", help="start pose x,y,heading (default: a near-wall pose drawn from --seed)"
     )
-    transfer.add_argument("--steps", type=_positive_int, default=100, help="default 100")
+    transfer.add_argument(
+        "--steps", type=_positive_int, default=100, help="control timesteps (default 100)"
+    )
     transfer.add_argument("--seed", type=_non_negative, default=0, help="network noise (default 0)")
     transfer.add_argument("--out", help="output folder (default: SOURCE/transfer or out/transfer)")
     transfer.add_argument("--no-compare", action="store_true", help="skip the simulator comparison")
@@ -672,7 +689,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     emulate.add_argument("--config", help="gantry TOML (mapping, travel, arena wall height)")
     emulate.add_argument("--out", default="out/emulated", help="where camera.toml is written")
-    emulate.add_argument("--camera-port", type=_non_negative, default=8081, help="default 8081")
+    emulate.add_argument(
+        "--camera-port", type=_non_negative, default=8081, help="the camera's port (default 8081)"
+    )
     emulate.add_argument(
         "--fps", type=_positive_float, default=DEFAULT_FPS, help=f"default {DEFAULT_FPS:g}"
     )
@@ -714,7 +733,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", help="output folder (default: DIR/analysis, or NAME_analysis beside NAME.json)"
     )
     analysis.add_argument("--trials", type=_positive_int, help="trials per variant (default 32)")
-    analysis.add_argument("--wall-height", type=_positive_float, help="default 15")
+    analysis.add_argument(
+        "--wall-height", type=_positive_float, help="the wall's height of the trials (default 15)"
+    )
     analysis.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
     analysis.set_defaults(run=_analyse)
 
@@ -722,7 +743,9 @@ def build_parser() -> argparse.ArgumentParser:
         "generalise", help="several controllers' fitness over wall heights 5 to 40, one figure"
     )
     heights.add_argument("sources", nargs="+", help="run directories or controller JSONs")
-    heights.add_argument("--out", default="out/generalise", help="default out/generalise")
+    heights.add_argument(
+        "--out", default="out/generalise", help="output folder (default out/generalise)"
+    )
     heights.add_argument("--trials", type=_positive_int, help="trials per height (default 32)")
     heights.add_argument("--seed", type=_non_negative, help="trial seed (default 0)")
     heights.set_defaults(run=_generalise)
@@ -732,7 +755,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     repro.add_argument("--out", required=True, help="where the runs and the results go")
     repro.add_argument("--populations", type=_positive_int, help="per experiment (default 8)")
-    repro.add_argument("--generations", type=_positive_int, help="default: run.generations (100)")
+    repro.add_argument(
+        "--generations", type=_positive_int, help="a run's generations (default: run.generations)"
+    )
     repro.add_argument("--config", help="TOML configuration (default: the paper's values)")
     repro.add_argument(
         "--set", action="append", default=[], metavar="TABLE.KEY=VALUE", help="as for evolve"
@@ -744,10 +769,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="also the fixed-height experiment with each of our open choices undone (gain 1, "
         "crossover rate 1, dense generation-0 networks), the same seeds",
     )
-    repro.add_argument("--ablation-generations", type=_positive_int, help="default: --generations")
-    repro.add_argument("--ablation-populations", type=_positive_int, help="default: --populations")
+    repro.add_argument(
+        "--ablation-generations",
+        type=_positive_int,
+        help="generations an ablation's run (default: --generations)",
+    )
+    repro.add_argument(
+        "--ablation-populations",
+        type=_positive_int,
+        help="populations an ablation (default: --populations)",
+    )
     repro.add_argument("--workers", type=_non_negative, help="as for evolve")
-    repro.add_argument("--executor", choices=("local", "ray"), default="local")
+    repro.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where evaluation runs (default: local processes)",
+    )
     repro.add_argument("--address", help="a Ray cluster's address (with --executor ray)")
     repro.set_defaults(run=_reproduce)
 
@@ -773,7 +811,7 @@ def build_parser() -> argparse.ArgumentParser:
     world.set_defaults(run=_bench_world)
     score = which.add_parser("score", help="the best score a trial allows (a pose oracle)")
     score.add_argument("--n", type=_positive_int, help="trials (default 480)")
-    score.add_argument("--seed", type=_non_negative, help="default 0")
+    score.add_argument("--seed", type=_non_negative, help="the trials' seed (default 0)")
     score.set_defaults(run=_bench_score)
     crossover = which.add_parser("crossover", help="SAGA crossover time against the plain LCS")
     crossover.set_defaults(run=_bench_crossover)
@@ -788,7 +826,7 @@ def build_parser() -> argparse.ArgumentParser:
     fidelity.set_defaults(run=_bench_fidelity)
     eyes = which.add_parser("eyes", help="camera-rendered against ray-traced photoreceptors")
     eyes.add_argument("--n", type=_positive_int, help="random robots (default 200)")
-    eyes.add_argument("--seed", type=_non_negative, help="default 1993")
+    eyes.add_argument("--seed", type=_non_negative, help="the readings' seed (default 1993)")
     eyes.set_defaults(run=_bench_eyes)
     gym = which.add_parser(
         "gym", help="the Gymnasium vector environment against the bare SimBackend (gym extra)"

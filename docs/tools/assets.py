@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -29,7 +30,9 @@ RESULTS = DOCS / "reproduce"
 def analysis() -> None:
     from sagabot.cli import main
 
-    code = main(["analyse", str(ROOT / "examples" / "evolved"), "--out", str(ANALYSIS)])
+    # Relative paths, from the repository's root: the files name their source as a user's would.
+    os.chdir(ROOT)
+    code = main(["analyse", "examples/evolved", "--out", "docs/analysis"])
     if code:
         raise SystemExit(f"sagabot analyse failed ({code})")
 

@@ -132,7 +132,8 @@ def _option_row(action: argparse.Action) -> str:
     else:
         flags = action.metavar or action.dest
     default = action.default
-    if default in (None, False, [], argparse.SUPPRESS) or action.nargs == 0:
+    said = "default" in (action.help or "")  # the help gives the default in its own words
+    if default in (None, False, [], argparse.SUPPRESS) or action.nargs == 0 or said:
         shown = ""
     else:
         shown = f"`{' '.join(map(str, default)) if isinstance(default, list) else default}`"
@@ -281,8 +282,8 @@ def _own_words(error: ValueError, key: str, table: str, name: str) -> str:
     where, problem = getattr(error, "where", ""), getattr(error, "problem", str(error))
     if where == key:
         words = problem
-    elif where == table and problem.startswith(f"{name} "):
-        words = problem.removeprefix(f"{name} ")
+    elif where == table and re.match(rf"(\w+\.)?{name} ", problem):
+        words = re.sub(rf"^(\w+\.)?{name} ", "", problem)
     else:
         return ""
     if words.startswith("expected "):

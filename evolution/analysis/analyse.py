@@ -24,6 +24,7 @@ from sagabot.evolution.analysis.diagram import write_network_diagram
 from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_table, lesion_variants
 from sagabot.evolution.analysis.pruning import TOLERANCE, prune
+from sagabot.evolution.analysis.sampling import sampling
 from sagabot.evolution.analysis.variants import (
     Variant,
     fresh_task,
@@ -99,6 +100,8 @@ def analyse(
 
     report("generalisation: wall heights 5 to 40")
     heights = generalisation(original, draws, task, params)
+    report("sampling: the eyes' geometry, and the heights again under 8 x 8 sampling")
+    seen = sampling(original, draws, task, params, curve=heights)
 
     report(f"pruning: links and hidden units whose removal keeps fitness within {tolerance:.0%}")
     pruned = prune(original, draws, task, params, tolerance=tolerance, baseline=baseline)
@@ -122,7 +125,10 @@ def analyse(
     )
     plot_generalisation(
         out / "generalisation.png",
-        {Path(source).name: heights},
+        {
+            f"{Path(source).name}, 4 x 4 samples an eye": heights,
+            f"{Path(source).name}, 8 x 8 (scored only)": seen["fine_curve"],
+        },
         trained=saved.config.trials.wall_height,
     )
     replayed = replay(source, out, trials=REPLAY_TRIALS, seed=seed, wall_height=wall_height)
@@ -158,6 +164,8 @@ def analyse(
         },
         "lesions": lesions,
         "generalisation": heights,
+        "holds_down_to": seen["holds_down_to"],
+        "sampling": {k: v for k, v in seen.items() if k not in ("curve", "holds_down_to")},
         "rphi": rphi,
         "files": sorted(p.name for p in files),
         "seconds": round(time.perf_counter() - started, 1),

@@ -48,6 +48,8 @@ class GantryConfigError(ConfigError):
 
 @dataclasses.dataclass(frozen=True)
 class SerialParams:
+    """The serial link to the GRBL controller, and what to do with an Alarm at connect."""
+
     baud: int = BAUD
     """The serial line's speed, bits per second (GRBL and grblHAL: 115200, 8-N-1)."""
     rx_buffer: int = RX_BUFFER_GRBL
@@ -67,6 +69,8 @@ class SerialParams:
 
 @dataclasses.dataclass(frozen=True)
 class MappingParams:
+    """Where the arena lies in machine coordinates, and which axis turns the camera."""
+
     scale: float = 5.0
     """Millimetres of machine travel per arena unit."""
     origin: tuple[float, float] = (200.0, 200.0)
@@ -135,6 +139,8 @@ class TravelParams:
 
 @dataclasses.dataclass(frozen=True)
 class MotionParams:
+    """How a control timestep becomes jogs, the watchdog, and the moves of a reset."""
+
     control_dt: float = 0.1
     """Seconds per control timestep, paced by the wall clock (the simulator's)."""
     jogs_per_step: int = 4
