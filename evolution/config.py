@@ -11,6 +11,7 @@ resolved configuration is written back as TOML into every run directory.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.saga.generation import SagaParams
 from sagabot.evolution.task import FitnessParams, TrialParams
 from sagabot.files.config import NO_FILE, ConfigError, from_table, read_toml, to_table, toml_text
+from sagabot.model.params import ACCEPT_RANGE
 
 __all__ = [
     "VARYING",
@@ -70,6 +72,15 @@ class GenotypeParams:
     initial_junk: float = INITIAL_JUNK
     """Share of generation 0's codons (other than unit markers) that are junk rather than links
     (*ours*: 0.85, about 17 links; 0 makes every one a link, about 111)."""
+    max_accept_degrees: float = math.degrees(ACCEPT_RANGE[1])
+    """The widest acceptance angle the eye chromosome decodes to, degrees (*paper*: 90; its
+    8-bit field spans 5 to this). Narrower eyes keep a sample row on a low wall: with 4 x 4
+    samples the rows nearest the axis lie at a quarter of half the angle."""
+
+    @property
+    def max_accept(self) -> float:
+        """``max_accept_degrees`` in radians."""
+        return math.radians(self.max_accept_degrees)
 
     def __post_init__(self) -> None:
         if self.initial_bits < MIN_INITIAL_BITS:
@@ -80,6 +91,12 @@ class GenotypeParams:
         if not 0.0 <= self.initial_junk < 1.0:
             raise ConfigError(
                 f"must be a share in [0, 1), got {self.initial_junk}", where="initial_junk"
+            )
+        low, high = (math.degrees(a) for a in ACCEPT_RANGE)
+        if not low < self.max_accept_degrees <= high:
+            raise ConfigError(
+                f"must be in ({low:g}, {high:g}] degrees, got {self.max_accept_degrees}",
+                where="max_accept_degrees",
             )
 
 

@@ -20,6 +20,7 @@ from sagabot.evolution.task import PAPER_TASK, Task, TrialDraws
 from sagabot.evolution.trial import Observer, Progress, run_trial
 from sagabot.hal.api import Backend
 from sagabot.hal.sim import SimBackend
+from sagabot.model.params import ACCEPT_RANGE
 
 #: Groups the robots of an evaluation run in (``run_trial``): with more than one, a group's
 #: physics steps in the background while the next group's sensors are read and its networks
@@ -38,6 +39,7 @@ def evaluate(
     progress: Callable[[int, int], None] | None = None,
     observers: Sequence[Observer] = (),
     groups: int = GROUPS,
+    max_accept: float = ACCEPT_RANGE[1],
 ) -> np.ndarray:
     """(P, T) trial scores E of P genotypes under their draws.
 
@@ -50,11 +52,12 @@ def evaluate(
       progress: called as progress(t, steps) before each timestep.
       observers: watch the trial as well (a ``TraceRecorder`` keeps every step).
       groups: groups of robots pipelined in the trial loop; the scores do not depend on it.
+      max_accept: the eyes' widest acceptance angle, radians (``genotype.max_accept``).
     """
     p, t = draws.shape
     if len(genotypes) != p:
         raise ValueError(f"{len(genotypes)} genotypes but draws for {p} individuals")
-    controller = evolved(genotypes, draws.network_keys(), params, trials=t)
+    controller = evolved(genotypes, draws.network_keys(), params, trials=t, max_accept=max_accept)
     if progress is not None:
         observers = (*observers, Progress(progress, task.steps))
     robots = SimBackend(p * t) if backend is None else backend

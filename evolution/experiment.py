@@ -230,6 +230,7 @@ class Experiment:
             task=task,
             params=c.network,
             progress=self._progress,
+            max_accept=c.genotype.max_accept,
         )
         p = c.saga.population
         lines = []
@@ -280,7 +281,7 @@ class Experiment:
         if self.best is not None and float(fit[i]) <= float(self.best["fitness"]):
             return
         genotype = state.genotypes[i]
-        eyes, network = decode(genotype)
+        eyes, network = decode(genotype, self.config.genotype.max_accept)
         self.best = {
             "population": k,
             "generation": state.generation,

@@ -46,7 +46,7 @@ def load_controller(path: str | os.PathLike[str]) -> Saved:
         data = json.loads(file.read_text())
         if "genotype" in data or isinstance(data.get("eyes"), str):
             genotype = Genotype.from_dict(data.get("genotype", data))
-            eyes, network = decode(genotype)
+            eyes, network = decode(genotype, _config_beside(file).genotype.max_accept)
         else:
             genotype = None
             eyes = Eyes(float(data["eyes"]["mount"]), float(data["eyes"]["accept"]))

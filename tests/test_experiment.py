@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -257,3 +258,27 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint_to_resume(tmp_path):
     assert f"sagabot evolve --resume {run}" in err
     experiment = Experiment(run, report=lambda line: None)
     assert 1 <= experiment.generation < 50
+
+
+def test_a_bounded_acceptance_angle_reaches_every_eye_the_run_evaluates(tmp_path):
+    """``genotype.max_accept_degrees = 30``: the eye chromosome decodes onto [5, 30] degrees in
+    evaluation (the recorded scores are an evaluation under that bound, not the paper's) and in
+    the run's best, which a replay loads with the same bound."""
+    from sagabot.evolution.controller.genotype import decode
+    from sagabot.evolution.source import load_controller
+
+    config = small_config(**{"genotype.max_accept_degrees": 30.0, "run.generations": 1})
+    Experiment(tmp_path / "run", config, report=lambda line: None).run()
+    state = start_states(config)[0]
+    draws = Task(config.trials).draw(state.rng, len(state.genotypes))
+    task = Task(config.trials, config.fitness)
+    bound = config.genotype.max_accept
+    bounded = evaluate(state.genotypes, draws, task=task, params=config.network, max_accept=bound)
+    recorded = json.loads((tmp_path / "run/populations/p0/g000.json").read_text())
+    np.testing.assert_allclose([i["scores"] for i in recorded["individuals"]], bounded)
+    accepts = [decode(g, config.genotype.max_accept)[0].accept for g in state.genotypes]
+    assert max(accepts) <= math.radians(30.0) + 1e-12 and min(accepts) >= math.radians(5) - 1e-12
+    best = load_controller(tmp_path / "run")
+    assert math.radians(5) - 1e-12 <= best.eyes.accept <= math.radians(30.0) + 1e-12
+    stored = json.loads((tmp_path / "run/best.json").read_text())["eyes"]["accept"]
+    assert stored == pytest.approx(best.eyes.accept)

@@ -21,6 +21,7 @@ from sagabot.evolution.controller.network import (
     unit_names,
 )
 from sagabot.hal.api import Sensors
+from sagabot.model.params import ACCEPT_RANGE
 
 
 @dataclasses.dataclass
@@ -70,10 +71,12 @@ def evolved(
     params: NetworkParams | None = None,
     *,
     trials: int = 1,
+    max_accept: float = ACCEPT_RANGE[1],
 ) -> Controller:
     """The controllers of N = len(genotypes) x ``trials`` robots: robot p * trials + t runs
-    genotype p (its trial t), the networks' noise keyed by ``keys`` (N,)."""
-    decoded = [decode(g) for g in genotypes]
+    genotype p (its trial t), the networks' noise keyed by ``keys`` (N,); the eyes' acceptance
+    angles at most ``max_accept``."""
+    decoded = [decode(g, max_accept) for g in genotypes]
     return from_networks(
         [eyes for eyes, _ in decoded], [net for _, net in decoded], keys, params, trials=trials
     )

@@ -117,12 +117,14 @@ def _gray_decode(bits: np.ndarray) -> int:
     return value
 
 
-def decode_eyes(bits: np.ndarray) -> Eyes:
-    """The 16-bit eye chromosome's mounting and acceptance angles."""
+def decode_eyes(bits: np.ndarray, max_accept: float = ACCEPT_RANGE[1]) -> Eyes:
+    """The 16-bit eye chromosome's mounting and acceptance angles: each field mapped linearly
+    onto its range, the acceptance angle's from ACCEPT_RANGE's low end up to ``max_accept``
+    (radians; the paper's pi/2 unless an experiment bounds it)."""
     top = 2**FIELD_BITS - 1
     fields = [_gray_decode(bits[i : i + FIELD_BITS]) / top for i in (0, FIELD_BITS)]
     mount = MOUNT_RANGE[0] + fields[0] * (MOUNT_RANGE[1] - MOUNT_RANGE[0])
-    accept = ACCEPT_RANGE[0] + fields[1] * (ACCEPT_RANGE[1] - ACCEPT_RANGE[0])
+    accept = ACCEPT_RANGE[0] + fields[1] * (max_accept - ACCEPT_RANGE[0])
     return Eyes(mount=float(mount), accept=float(accept))
 
 
@@ -146,9 +148,9 @@ def decode_network(bits: np.ndarray) -> Network:
     return Network(n_hidden=n_units - FIRST_HIDDEN, links=links)
 
 
-def decode(genotype: Genotype) -> tuple[Eyes, Network]:
-    """Eyes and network of a genotype."""
-    return decode_eyes(genotype.eyes), decode_network(genotype.network)
+def decode(genotype: Genotype, max_accept: float = ACCEPT_RANGE[1]) -> tuple[Eyes, Network]:
+    """Eyes and network of a genotype (its acceptance angle at most ``max_accept``)."""
+    return decode_eyes(genotype.eyes, max_accept), decode_network(genotype.network)
 
 
 def random_genotype(

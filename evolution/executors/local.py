@@ -30,6 +30,7 @@ from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.task import Task, TrialDraws
 from sagabot.hal.sim import SimBackend
+from sagabot.model.params import ACCEPT_RANGE
 
 
 def _follow_parent(parent: int) -> None:
@@ -52,13 +53,17 @@ def evaluate_chunk(
     task: Task,
     params: NetworkParams,
     nthread: int,
+    *,
+    max_accept: float = ACCEPT_RANGE[1],
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
     individuals = [Genotype.from_dict(g) for g in genotypes]
     n = len(individuals) * draws.seeds.shape[1]
     if n not in _WORLDS:
         _WORLDS[n] = SimBackend(n, nthread=nthread)
-    return evaluate(individuals, draws, task=task, params=params, backend=_WORLDS[n])
+    return evaluate(
+        individuals, draws, task=task, params=params, backend=_WORLDS[n], max_accept=max_accept
+    )
 
 
 class Executor(Protocol):
@@ -72,6 +77,7 @@ class Executor(Protocol):
         task: Task,
         params: NetworkParams,
         progress: Callable[[int, int], None] | None = None,
+        max_accept: float = ACCEPT_RANGE[1],
     ) -> np.ndarray: ...
 
     def close(self) -> None:
@@ -121,15 +127,23 @@ class LocalExecutor:
         task: Task,
         params: NetworkParams,
         progress: Callable[[int, int], None] | None = None,
+        max_accept: float = ACCEPT_RANGE[1],
     ) -> np.ndarray:
-        """(P, T) scores of the genotypes under their draws."""
+        """(P, T) scores of the genotypes under their draws (the eyes' acceptance angles at
+        most ``max_accept``)."""
         if self.workers == 1:
             n = draws.seeds.size
             if n not in self._worlds:
                 self._worlds[n] = SimBackend(n)
             robots = self._worlds[n]
             return evaluate(
-                genotypes, draws, task=task, params=params, backend=robots, progress=progress
+                genotypes,
+                draws,
+                task=task,
+                params=params,
+                backend=robots,
+                progress=progress,
+                max_accept=max_accept,
             )
         if self._pool is None:
             # spawn: the workers start clean, without this process's MuJoCo threads, and are
@@ -149,6 +163,7 @@ class LocalExecutor:
                 task,
                 params,
                 1,
+                max_accept=max_accept,
             )
             for start, stop in itertools.pairwise(bounds)
             if stop > start

@@ -22,6 +22,7 @@ from sagabot.evolution.controller.genotype import Genotype
 from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.executors.local import evaluate_chunk
 from sagabot.evolution.task import Task, TrialDraws
+from sagabot.model.params import ACCEPT_RANGE
 
 #: Individuals per Ray task: 15 x 8 trials = 120 robots, about a second of work, far above
 #: Ray's per-task overhead of about a millisecond.
@@ -115,8 +116,10 @@ class RayExecutor:
         task: Task,
         params: NetworkParams,
         progress: Callable[[int, int], None] | None = None,
+        max_accept: float = ACCEPT_RANGE[1],
     ) -> np.ndarray:
-        """(P, T) scores of the genotypes under their draws."""
+        """(P, T) scores of the genotypes under their draws (the eyes' acceptance angles at
+        most ``max_accept``)."""
         del progress  # the work happens elsewhere
         starts = range(0, len(genotypes), self.chunk)
         futures = [
@@ -125,6 +128,7 @@ class RayExecutor:
                 draws.chunk(start, start + self.chunk),
                 task,
                 params,
+                max_accept=max_accept,
             )
             for i, start in enumerate(starts)
         ]
@@ -212,5 +216,5 @@ def _token_problem(address: str, error: Exception) -> str:
 class _RayWorker:
     """A Ray actor: evaluates chunks on worlds it keeps."""
 
-    def evaluate(self, *args: object) -> np.ndarray:
-        return evaluate_chunk(*args, nthread=1)
+    def evaluate(self, *args: object, **kwargs: object) -> np.ndarray:
+        return evaluate_chunk(*args, nthread=1, **kwargs)
