@@ -16,11 +16,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
+from sagabot.evolution.ablations import Ablation
 from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_variants
 from sagabot.evolution.analysis.sampling import sampling
@@ -51,18 +52,6 @@ from sagabot.model.params import WALL_HEIGHT
 #: *paper*: eight populations in each experiment, the fixed height 15 and heights from [5, 40].
 POPULATIONS = 8
 EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
-#: ``genotype.initial_junk`` of the dense ablation: 0.55 of the 111 or so codons that are not unit
-#: markers junk leaves about 50 links.
-DENSE_JUNK = 0.55
-#: Our open choices that "What mattered" names (docs/concepts/model.md), each undone in an
-#: ablation of the fixed-height experiment (``--ablations``): a unit gain of 1, every
-#: child made by crossover, and dense generation-0 networks (about 50 links where ours have
-#: about 17).
-ABLATIONS: dict[str, dict[str, object]] = {
-    "excitatory-gain-1": {"network.excitatory_weight": 1.0},
-    "crossover-rate-1": {"saga.crossover_rate": 1.0},
-    "dense-generation-0": {"genotype.initial_junk": DENSE_JUNK},
-}
 #: Fresh trials each best controller is scored on, and their seed.
 SCORE_TRIALS = 32
 SCORE_SEED = 1993
@@ -118,25 +107,27 @@ def evolve_all(
     populations: int,
     generations: int,
     *,
-    ablations: dict[str, dict[str, object]] | None = None,
+    ablations: Mapping[str, Ablation | Mapping[str, object]] | None = None,
     ablation_generations: int | None = None,
     ablation_populations: int | None = None,
     executor: Executor | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, list[Path]]:
     """Every population of both experiments, evolved or resumed to ``generations``; then each
-    ablation's (the fixed-height experiment under its overrides, the same seeds) to
-    ``ablation_generations`` (default: ``generations``) and ``ablation_populations`` (default:
-    ``populations``), in ``out``/ablations/NAME."""
+    ablation's (its experiment under its overrides, the same seeds: ``sagabot.evolution.
+    ablations``) for its length (``ablation_generations``, default ``generations``, where it
+    takes the ablations' length) and ``ablation_populations`` (default: ``populations``), in
+    ``out``/ablations/NAME."""
     plan: dict[str, Callable[[int], ExperimentConfig]] = {
         name: lambda k, h=height: _run_config(base, h, k, generations)
         for name, height in EXPERIMENTS.items()
     }
-    length = ablation_generations or generations
-    for name, overrides in (ablations or {}).items():
-        ablated = load_config(None, {**_flat(base), **overrides})
-        plan[f"{ABLATIONS_DIR}/{name}"] = lambda k, c=ablated: _run_config(
-            c, WALL_HEIGHT, k, length
+    for name, ablation in _ablations(ablations).items():
+        ablated = load_config(None, {**_flat(base), **ablation.overrides})
+        length = ablation.generations(generations, ablation_generations)
+        height = EXPERIMENTS[ablation.experiment]
+        plan[f"{ABLATIONS_DIR}/{name}"] = lambda k, c=ablated, h=height, g=length: _run_config(
+            c, h, k, g
         )
     counts = {name: populations for name in EXPERIMENTS}
     return {
@@ -149,6 +140,17 @@ def evolve_all(
             report,
         )
         for name, config_of in plan.items()
+    }
+
+
+def _ablations(
+    ablations: Mapping[str, Ablation | Mapping[str, object]] | None,
+) -> dict[str, Ablation]:
+    """Each ablation as an Ablation (a mapping of overrides alone changes the fixed-height
+    experiment)."""
+    return {
+        name: a if isinstance(a, Ablation) else Ablation.from_settings(a)
+        for name, a in (ablations or {}).items()
     }
 
 
@@ -198,7 +200,7 @@ def reproduce(
     populations: int = POPULATIONS,
     generations: int | None = None,
     config: ExperimentConfig | None = None,
-    ablations: dict[str, dict[str, object]] | None = None,
+    ablations: Mapping[str, Ablation | Mapping[str, object]] | None = None,
     ablation_generations: int | None = None,
     ablation_populations: int | None = None,
     trials: int = SCORE_TRIALS,
@@ -206,9 +208,9 @@ def reproduce(
     executor: Executor | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, object]:
-    """Evolve (or resume) both experiments into ``out`` (and each of ``ablations``: name ->
-    overrides of the fixed-height experiment), score every population's best and write
-    results.json, results.md and report.html."""
+    """Evolve (or resume) both experiments into ``out`` (and each of ``ablations``: name -> an
+    Ablation, or the overrides of the fixed-height experiment), score every population's best
+    and write results.json, results.md and report.html."""
     out = Path(out)
     base = config or load_config()
     generations = generations or base.run.generations
@@ -230,9 +232,9 @@ def reproduce(
     best = best_attainable_scores(oracle_trials, steps=steps, seed=SCORE_SEED, fitness=fitness)
     oracle = float(np.median(best))
     summary = summarise(scored, oracle)
-    results = {"summary": summary, "runs": scored, "trials": trials, "ablations": ablations or {}}
+    settings = {name: a.settings() for name, a in _ablations(ablations).items()}
+    results = {"summary": summary, "runs": scored, "trials": trials, "ablations": settings}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
-    settings = ablations or {}
     write_text(out / "results.md", markdown(summary, scored, trials, settings))
     plot_curves(out / CURVES_FIGURE, scored, summary)
     write_report(out)

@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from sagabot.evolution.ablations import Ablation
 from sagabot.evolution.analysis.generalisation import HOLD_SHARE, holds_down_to
 from sagabot.evolution.figures import plot_generalisation_by_experiment
+from sagabot.evolution.significance import fisher_exact, rank_sum
 from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: Where the ablations' runs live within a reproduction, as ``ablations/NAME``.
@@ -137,6 +139,9 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
         "holds_from_5_ci95": share_interval(held, n),
         "holds_from_7_5": held_from,
         "holds_from_7_5_ci95": share_interval(held_from, n),
+        "mean_over_heights": [
+            float(np.mean([h["mean"] for h in r["generalisation"]])) for r in runs
+        ],
         "reached_level_by": by,
         "reached_level_by_ci95": share_interval(by, n),
         "reached_level_at": _spread(reached),
@@ -156,6 +161,72 @@ def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
 def _share(s: dict[str, object], key: str) -> str:
     low, high = s[f"{key}_ci95"]
     return f"{s[key]} of {s['populations']} ({low:.0%} to {high:.0%})"
+
+
+def _ablation_tables(
+    summary: dict[str, object], settings: dict[str, dict[str, object]]
+) -> list[str]:
+    """Each ablation beside the experiment it changes, and the tests of each difference."""
+    if not summary["ablations"]:
+        return []
+    ablations = {name: Ablation.from_settings(settings[name]) for name in summary["ablations"]}
+    lines = [
+        "",
+        "Ablations: one of the experiments, the same seeds, some settings changed.",
+        "",
+        f"| ablation | experiment | settings | generations | fitness {FITNESS_LEVEL:g} by "
+        f"generation {REACHED_BY} | first generation with it | near-optimal | mean E at 15 | "
+        f"hold from 5 | hold from {HOLD_FROM:g} |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    rows = [(f"none ({name})", name, "defaults", summary[name]) for name in ("fixed", "varying")]
+    rows += [
+        (name, a.experiment, a.describe(), summary["ablations"][name])
+        for name, a in ablations.items()
+    ]
+    for name, experiment, described, s in rows:
+        lines.append(
+            f"| {name} | {experiment} | {described} | {s['generations']} | "
+            f"{_share(s, 'reached_level_by')} | {_range(s['reached_level_at'], '.0f')} | "
+            f"{s['near_optimal']} of {s['populations']} | {_range(s['mean'])} | "
+            f"{s['holds_from_5']} of {s['populations']} | "
+            f"{s['holds_from_7_5']} of {s['populations']} |"
+        )
+    lines += [
+        "",
+        "Each ablation against its experiment: two-sided p of Fisher's exact test for each share, "
+        "and of the Wilcoxon-Mann-Whitney rank-sum test for each population's mean E over every "
+        "wall height scored (its curve's level). Where the generations differ, the shares "
+        "compare runs of different lengths.",
+        "",
+        f"| ablation | against | fitness {FITNESS_LEVEL:g} by generation {REACHED_BY} | "
+        f"near-optimal | hold from 5 | hold from {HOLD_FROM:g} | mean E over the heights |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, a in ablations.items():
+        tests = ablation_tests(summary["ablations"][name], summary[a.experiment])
+        cells = [f"p = {tests[key]:.3f}" for key in TESTED]
+        lines.append(f"| {name} | {a.experiment} | " + " | ".join(cells) + " |")
+    return lines
+
+
+#: The shares and the measure each ablation is tested on against its experiment.
+TESTED = ("reached_level_by", "near_optimal", "holds_from_5", "holds_from_7_5", "mean_over_heights")
+#: The test that compares runs of any length alike (the first generations of each).
+SAME_FOR_ANY_LENGTH = ("reached_level_by",)
+#: A difference is reported as one where its test's p is below this.
+SIGNIFICANCE = 0.05
+
+
+def ablation_tests(ablation: dict[str, object], base: dict[str, object]) -> dict[str, float]:
+    """Two-sided p of each difference between an ablation's counts and its experiment's:
+    Fisher's exact test for the shares, the rank-sum test for the curves' levels."""
+    tests = {
+        key: fisher_exact(ablation[key], ablation["populations"], base[key], base["populations"])
+        for key in TESTED[:-1]
+    }
+    tests["mean_over_heights"] = rank_sum(ablation["mean_over_heights"], base["mean_over_heights"])
+    return tests
 
 
 def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
@@ -245,14 +316,60 @@ def _differences(summary: dict[str, object]) -> list[str]:
     best = max(fixed["best_trial"]["max"], varying["best_trial"]["max"])
     if not 75 <= best <= 85:
         lines.append(f"- the best single trial scores {best:.1f}, outside the paper's 75-85.")
-    for name, s in summary["ablations"].items():
-        lines.append(
-            f"- undoing our choice ({name}): {_share(s, 'reached_level_by')} populations reached "
-            f"fitness {FITNESS_LEVEL:g} by generation {REACHED_BY}, against "
-            f"{_share(fixed, 'reached_level_by')} with our defaults; near-optimal "
-            f"{s['near_optimal']} of {s['populations']} after {s['generations']} generations."
-        )
     return lines or ["- nowhere that these counts can tell."]
+
+
+def _ablation_readings(
+    summary: dict[str, object], settings: dict[str, dict[str, object]]
+) -> list[str]:
+    """What each ablation changed, said only where a test supports it."""
+    lines = []
+    for name, s in summary["ablations"].items():
+        a = Ablation.from_settings(settings[name])
+        base = summary[a.experiment]
+        lines.append(
+            f"- {name} ({a.describe()}, {a.experiment} experiment): "
+            f"{_share(s, 'reached_level_by')} populations reached fitness {FITNESS_LEVEL:g} by "
+            f"generation {REACHED_BY}, against {_share(base, 'reached_level_by')} with the "
+            f"defaults; near-optimal {s['near_optimal']} of {s['populations']} after "
+            f"{s['generations']} generations."
+        )
+        tests = ablation_tests(s, base)
+        same_length = s["generations"] == base["generations"]
+        told = [
+            f"{TEST_WORDS[key]} {_told(s, key)} against {_told(base, key)} (p = {p:.3f})"
+            for key, p in tests.items()
+            if p < SIGNIFICANCE and (same_length or key in SAME_FOR_ANY_LENGTH)
+        ]
+        if told:
+            lines.append(f"  A difference the tests support: {'; '.join(told)}.")
+        else:
+            lines.append(
+                f"  No difference from the {a.experiment} experiment that the tests can tell at "
+                f"p < {SIGNIFICANCE:g}."
+            )
+        if not same_length:
+            lines.append(
+                f"  Its runs are {s['generations']} generations long against "
+                f"{base['generations']}: only the first generations' progress (fitness "
+                f"{FITNESS_LEVEL:g} by generation {REACHED_BY}) is compared."
+            )
+    return lines
+
+
+TEST_WORDS = {
+    "reached_level_by": f"fitness {FITNESS_LEVEL:g} by generation {REACHED_BY}",
+    "near_optimal": "near-optimal",
+    "holds_from_5": "holding from 5",
+    "holds_from_7_5": f"holding from {HOLD_FROM:g}",
+    "mean_over_heights": "median mean E over the heights",
+}
+
+
+def _told(s: dict[str, object], key: str) -> str:
+    if key == "mean_over_heights":
+        return f"{float(np.median(s[key])):.1f}"
+    return f"{s[key]} of {s['populations']}"
 
 
 def markdown(
@@ -311,25 +428,7 @@ def markdown(
             )
         ),
     ]
-    if summary["ablations"]:
-        lines += [
-            "",
-            "Ablations: the fixed-height experiment, the same seeds, one open choice undone.",
-            "",
-            f"| ablation | settings | generations | fitness {FITNESS_LEVEL:g} by generation "
-            f"{REACHED_BY} | first generation with it | near-optimal | mean E at 15 |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
-        ]
-        rows = [("none (ours)", "defaults", fixed)] + [
-            (name, ", ".join(f"{k} = {v}" for k, v in ablation_settings[name].items()), s)
-            for name, s in summary["ablations"].items()
-        ]
-        for name, settings, s in rows:
-            lines.append(
-                f"| {name} | {settings} | {s['generations']} | {_share(s, 'reached_level_by')} | "
-                f"{_range(s['reached_level_at'], '.0f')} | {s['near_optimal']} of "
-                f"{s['populations']} | {_range(s['mean'])} |"
-            )
+    lines += _ablation_tables(summary, ablation_settings)
     lines += [
         "",
         f"![Every population's mean E over wall heights]({CURVES_FIGURE})",
@@ -339,6 +438,13 @@ def markdown(
     ]
     lines += _sampling_table(scored)
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]
+    if summary["ablations"]:
+        lines += [
+            "",
+            "What the ablations changed:",
+            "",
+            *_ablation_readings(summary, ablation_settings),
+        ]
     lines += [
         "",
         "| run | evolved fitness | mean E at 15 | worst | best trial | tactile change | "

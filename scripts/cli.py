@@ -189,8 +189,9 @@ def _generalise(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    from sagabot.evolution.ablations import select
     from sagabot.evolution.config import load_config, parse_overrides
-    from sagabot.evolution.reproduce import ABLATIONS, reproduce
+    from sagabot.evolution.reproduce import reproduce
 
     if args.executor != "ray" and args.address:
         raise ValueError("--address needs --executor ray")
@@ -198,8 +199,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     options = _given(
         args, "populations", "generations", "trials", "ablation_generations", "ablation_populations"
     )
-    if args.ablations:
-        options["ablations"] = ABLATIONS
+    if args.ablations is not None:
+        options["ablations"] = select(args.ablations)
     with _executor(args) as executor:
         results = reproduce(args.out, config=config, executor=executor, report=_progress, **options)
     summary = results["summary"]
@@ -580,6 +581,8 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from sagabot.evolution.ablations import ABLATIONS
+
     parser = argparse.ArgumentParser(
         prog="sagabot",
         description="Evolve visually guided robot controllers (Cliff, Harvey & Husbands 1993).",
@@ -765,14 +768,17 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("--trials", type=_positive_int, help="fresh trials per best (default 32)")
     repro.add_argument(
         "--ablations",
-        action="store_true",
-        help="also the fixed-height experiment with each of our open choices undone (gain 1, "
-        "crossover rate 1, dense generation-0 networks), the same seeds",
+        nargs="*",
+        metavar="NAME",
+        help="also the ablations NAME (all when none is named): "
+        + ", ".join(ABLATIONS)
+        + "; each an experiment with some settings changed, the same seeds",
     )
     repro.add_argument(
         "--ablation-generations",
         type=_positive_int,
-        help="generations an ablation's run (default: --generations)",
+        help="generations of the gain, crossover and generation-0 ablations "
+        "(default: --generations)",
     )
     repro.add_argument(
         "--ablation-populations",

@@ -88,5 +88,24 @@ def test_an_ablation_is_the_fixed_experiment_with_one_choice_undone(tmp_path):
     assert results["summary"]["fixed"]["populations"] == 2
     assert not (tmp_path / "ablations" / "gain-1" / "p1").exists()
     table = (tmp_path / "results.md").read_text()
-    assert "| gain-1 | network.excitatory_weight = 1.0 | 1 |" in table
-    assert "- undoing our choice (gain-1): " in table
+    assert "| gain-1 | fixed | network.excitatory_weight = 1.0 | 1 |" in table
+    assert "- gain-1 (network.excitatory_weight = 1.0, fixed experiment): " in table
+
+
+def test_an_ablation_of_the_varying_experiment_runs_its_own_length(tmp_path):
+    """A named ablation of the varying-height experiment: its runs draw their wall heights, with
+    its overrides, for twice the experiments' generations; only the named ones run."""
+    from sagabot.evolution.ablations import Ablation, select
+
+    config = load_config(None, TINY)
+    longer = Ablation("varying", {"genotype.max_accept_degrees": 60.0}, "double")
+    options = {"populations": 1, "generations": 1, "trials": 2, "oracle_trials": 8}
+    options |= {"ablations": {"narrow-longer": longer}, "report": lambda _line: None}
+    results = reproduce(tmp_path, config=config, **options)
+    ablated = load_config(tmp_path / "ablations" / "narrow-longer" / "p0" / "config.toml")
+    assert ablated.trials.wall_height is None and ablated.run.generations == 2
+    assert ablated.genotype.max_accept_degrees == 60.0
+    assert results["ablations"]["narrow-longer"]["experiment"] == "varying"
+    assert list(select(["varying-longer"])) == ["varying-longer"]
+    with pytest.raises(ValueError, match="unknown ablation nope: expected one of"):
+        select(["nope"])

@@ -62,10 +62,16 @@ def test_results_say_where_ours_differs_and_what_an_ablation_changed():
     assert "- fixed height: 8 of 8 populations near-optimal, more than" in text
     assert "- varying heights:" not in text
     assert (
-        f"- undoing our choice (gain-1): 1 of 2 (9% to 91%) populations reached fitness "
-        f"{FITNESS_LEVEL:g} by generation 60, against 8 of 8 (68% to 100%)"
+        f"- gain-1 (network.excitatory_weight = 1.0, fixed experiment): 1 of 2 (9% to 91%) "
+        f"populations reached fitness {FITNESS_LEVEL:g} by generation 60, against 8 of 8 "
+        "(68% to 100%)"
     ) in text
-    assert "| none (ours) | defaults | 100 | 8 of 8 (68% to 100%) | 34 (30 to 37) |" in text
+    assert (
+        "| none (fixed) | fixed | defaults | 100 | 8 of 8 (68% to 100%) | 34 (30 to 37) |" in text
+    )
+    # 1 of 2 against 8 of 8 is no difference Fisher's test can tell; the lengths differ.
+    assert "No difference from the fixed experiment that the tests can tell" in text
+    assert "Its runs are 60 generations long against 100" in text
 
 
 def test_results_say_when_generalisation_differs_from_the_paper():
@@ -112,3 +118,29 @@ def test_a_controller_holds_down_to_the_lowest_height_of_an_unbroken_run():
     assert holds_down_to(dip) == 15.0
     assert held_down_to(curve({5.0: 20.0, 15.0: 20.0, 40.0: 20.0}), threshold=65.0) is None
     assert held_down_to(curve({5.0: 60.0, 15.0: 66.0, 40.0: 66.0}), threshold=65.0) == 5.0
+
+
+def test_an_ablation_is_tested_against_its_own_experiment():
+    """A varying-height ablation is counted against the varying experiment, and a difference is
+    said to be supported only where its test's p is below 0.05, for runs of the same length."""
+    from sagabot.evolution.ablations import Ablation
+    from sagabot.evolution.results import ablation_tests
+
+    def flat(name, mean):  # the same E at every height: holds down to 5
+        return scored_run(name, mean, 30)
+
+    scored = {
+        "fixed": [scored_run(f"p{k}", 70.0, 30) for k in range(8)],
+        "varying": [scored_run(f"p{k}", 10.0, None) for k in range(8)],
+        "ablations/narrow": [flat(f"p{k}", 70.0) for k in range(8)],
+    }
+    summary = summarise(scored, oracle=80.0)
+    narrow = Ablation("varying", {"genotype.max_accept_degrees": 60.0}, "experiment")
+    tests = ablation_tests(summary["ablations"]["narrow"], summary["varying"])
+    assert tests["near_optimal"] == pytest.approx(2 / 12870)  # 8 of 8 against 0 of 8
+    assert tests["mean_over_heights"] == pytest.approx(2 / 12870)  # every value above
+    text = markdown(summary, scored, 32, {"narrow": narrow.settings()})
+    assert "| narrow | varying | genotype.max_accept_degrees = 60.0 | 100 |" in text
+    assert (
+        "A difference the tests support: fitness 50 by generation 60 8 of 8 against 0 of 8" in text
+    )
