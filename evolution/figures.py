@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -370,6 +370,39 @@ def plot_generalisation_by_experiment(
     figure.suptitle(
         f"dots: the lowest height each holds down to (every height above at least {share:.0%} "
         f"of its mean at {trained:g}); dotted: the height evolved at",
+        fontsize=9,
+    )
+    figure.tight_layout()
+    return _save(figure, path)
+
+
+def plot_sampling_geometry(
+    path: str | os.PathLike[str],
+    extent: Callable[[float], tuple[float, float]],
+    rows: dict[str, float],
+    *,
+    heights: tuple[float, float] = (5.0, 12.0),
+) -> Path:
+    """The wall's extent about an eye's axis from the arena's centre (``extent(h)``: degrees
+    below and above) over wall heights, against each controller's nearest sample rows
+    (``rows[label]``, degrees off the axis): a row meets the wall where its line lies under
+    either curve."""
+    h = np.linspace(*heights, 200)
+    spans = np.array([extent(x) for x in h])
+    figure = Figure(figsize=CURVE_SIZE, dpi=DPI)
+    ax = figure.add_subplot()
+    ax.plot(h, spans[:, 1], color="black", lw=1.5, label="wall above the axis")
+    ax.plot(h, spans[:, 0], color="black", lw=1.5, ls="--", label="wall below the axis")
+    for k, (label, degrees) in enumerate(rows.items()):
+        ax.axhline(degrees, color=f"C{k % 10}", lw=1.0, alpha=0.8, label=label)
+    ax.set_xlabel("wall height (arena units)")
+    ax.set_ylabel("degrees off the eye's axis")
+    ax.set_ylim(0, max([*rows.values(), float(spans[:, 0].max())]) * 1.6 + 1)
+    ax.set_xlim(*heights)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="x-small", ncols=2)
+    ax.set_title(
+        "from the arena's centre: the wall's extent against each best's nearest sample rows",
         fontsize=9,
     )
     figure.tight_layout()

@@ -40,9 +40,11 @@ from sagabot.evolution.report import write_report
 from sagabot.evolution.results import (
     ABLATIONS_DIR,
     CURVES_FIGURE,
+    GEOMETRY_FIGURE,
     first_reaching,
     markdown,
     plot_curves,
+    plot_geometry,
     summarise,
 )
 from sagabot.evolution.source import load_controller
@@ -237,5 +239,6 @@ def reproduce(
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     write_text(out / "results.md", markdown(summary, scored, trials, settings))
     plot_curves(out / CURVES_FIGURE, scored, summary)
+    plot_geometry(out / GEOMETRY_FIGURE, scored)
     write_report(out)
     return results

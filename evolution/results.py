@@ -15,7 +15,8 @@ import numpy as np
 
 from sagabot.evolution.ablations import Ablation
 from sagabot.evolution.analysis.generalisation import HOLD_SHARE, holds_down_to
-from sagabot.evolution.figures import plot_generalisation_by_experiment
+from sagabot.evolution.analysis.sampling import wall_extent
+from sagabot.evolution.figures import plot_generalisation_by_experiment, plot_sampling_geometry
 from sagabot.evolution.significance import fisher_exact, rank_sum
 from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
 
@@ -40,6 +41,8 @@ FITNESS_LEVEL = 50.0
 REACHED_BY = 60
 #: The figure of every population's curve, beside results.md.
 CURVES_FIGURE = "generalisation.png"
+#: The figure of the eyes' sampling against the wall, beside results.md.
+GEOMETRY_FIGURE = "sampling.png"
 #: z of a two-sided 95% interval.
 Z95 = 1.959964
 
@@ -75,6 +78,20 @@ def held_down_to(heights: list[dict[str, float]], threshold: float) -> float | N
 
 def _holds(lowest: float | None, height: float) -> bool:
     return lowest is not None and lowest <= height
+
+
+def plot_geometry(path: str | Path, scored: dict[str, list[dict[str, object]]]) -> Path | None:
+    """The wall's extent from the centre against every best's nearest sample rows (the runs
+    scored with their sampling), or None where none was."""
+    rows = {
+        f"{name}/{Path(str(r['run'])).name}": r["sampling"]["nearest_row_deg"]
+        for name, runs in scored.items()
+        for r in runs
+        if "sampling" in r
+    }
+    if not rows:
+        return None
+    return plot_sampling_geometry(path, wall_extent, rows)
 
 
 def plot_curves(
@@ -251,6 +268,8 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
         "sampling and under 8 x 8 (the scoring only: the controllers evolved under 4 x 4). "
         f"From the centre the wall spans, by height, {geometry} about an eye's axis: where a/8 "
         "exceeds both, no row of 4 x 4 meets the wall.",
+        "",
+        f"![The wall's extent from the centre against each best's nearest rows]({GEOMETRY_FIGURE})",
         "",
         "| run | mount | accept | a/8 | centre reading 4 x 4 | centre reading 8 x 8 | "
         "mean E, 4 x 4 | mean E, 8 x 8 | holds down to, 4 x 4 / 8 x 8 |",

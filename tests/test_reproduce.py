@@ -11,7 +11,7 @@ from sagabot.evolution.analysis.generalisation import HEIGHTS, holds_down_to
 from sagabot.evolution.config import load_config
 from sagabot.evolution.experiment import Experiment
 from sagabot.evolution.reproduce import EXPERIMENTS, _run_config, reproduce
-from sagabot.evolution.results import CURVES_FIGURE
+from sagabot.evolution.results import CURVES_FIGURE, GEOMETRY_FIGURE
 
 TINY = {"saga.population": 4, "trials.trials": 2, "trials.steps": 8, "run.seed": 3}
 
@@ -33,7 +33,13 @@ def test_a_reproduction_writes_the_table_and_each_population_is_a_run(tmp_path, 
     table = (tmp_path / "results.md").read_text()
     assert "| populations near-optimal | roughly half |" in table
     assert "| fixed/p1 |" in table and "| varying/p0 |" in table
-    assert (tmp_path / CURVES_FIGURE).is_file()
+    assert (tmp_path / CURVES_FIGURE).is_file() and (tmp_path / GEOMETRY_FIGURE).is_file()
+    # Each best's eyes and sampling: the rows nearest the axis at a/8, E under both samplings.
+    run = results["runs"]["fixed"][0]
+    seen = run["sampling"]
+    assert seen["nearest_row_deg"] == pytest.approx(seen["accept_deg"] / 8)
+    assert [p["wall_height"] for p in seen["fine_curve"]] == list(HEIGHTS)
+    assert "Sampling: each best's eyes" in table and f"{seen['accept_deg']:.0f}°" in table
 
 
 def test_an_interrupted_reproduction_resumes_to_the_same_results(tmp_path):
