@@ -298,6 +298,38 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
     return lines
 
 
+#: Falls below 15 (C1): holds down to no height of this or lower.
+FALLS_ABOVE = 10.0
+
+
+def _claims(summary: dict[str, object]) -> list[str]:
+    """Each of the paper's generalisation claims, reproduced or not, from the counts."""
+    fixed, varying = summary["fixed"], summary["varying"]
+    n_fixed, n_varying = fixed["populations"], varying["populations"]
+    falls = sum(h is None or h > FALLS_ABOVE for h in fixed["holds_down_to"])
+    c1 = "reproduced" if falls else "not reproduced"
+    c2 = "reproduced" if fixed["holds_from_5"] else "not reproduced"
+    invariant = "reproduced" if 2 * varying["holds_from_5"] >= n_varying else "not reproduced"
+    lines = [
+        f'- C1, evolved at 15, "rapidly deteriorated as the wall height was reduced below 15": '
+        f"{c1}. {falls} of {n_fixed} fixed-height bests hold at no height of {FALLS_ABOVE:g} or "
+        f"below (`holds_down_to` above {FALLS_ABOVE:g}, or none).",
+        f"- C2, evolved at 15 alone, works at every height from 5 to 40: {c2}. "
+        f"{_share(fixed, 'holds_from_5')} fixed-height bests hold at every height from 5 to 40; "
+        f"{_share(fixed, 'holds_from_7_5')} from {HOLD_FROM:g}.",
+        f"- Controllers evolved with varying heights are height-invariant: {invariant}. "
+        f"{_share(varying, 'holds_from_5')} varying-height bests hold at every height from 5 to "
+        f"40; {_share(varying, 'holds_from_7_5')} from {HOLD_FROM:g}.",
+    ]
+    for name, s in summary["ablations"].items():
+        if s["holds_from_5"] or s["holds_from_7_5"]:
+            lines.append(
+                f"- With {name}: {s['holds_from_5']} of {s['populations']} hold from 5, "
+                f"{s['holds_from_7_5']} of {s['populations']} from {HOLD_FROM:g}."
+            )
+    return lines
+
+
 def _lowest(*experiments: dict[str, object]) -> str:
     """Each experiment's ``holds_down_to`` values, lowest first ("none": does not hold at 40
     or does not work at 15)."""
@@ -456,6 +488,7 @@ def markdown(
         "where it holds down to.*",
     ]
     lines += _sampling_table(scored)
+    lines += ["", "The paper's generalisation claims:", "", *_claims(summary)]
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]
     if summary["ablations"]:
         lines += [

@@ -96,9 +96,16 @@ def test_results_say_when_generalisation_differs_from_the_paper():
         "- fixed height: none of the 8 best controllers holds at every height from 5 to 40" in text
     )
     assert "- varying heights: 1 of 8 (2% to 47%) best controllers hold at every height" in text
+    # They hold down to 10: not the C1 the paper describes; no C2; the varying ones not all.
+    assert 'reduced below 15": not reproduced' in text
+    assert "C2, evolved at 15 alone, works at every height from 5 to 40: not reproduced" in text
+    assert "height-invariant: not reproduced. 1 of 8" in text
     scored["varying"] = [scored_run(f"p{k}", 70.0, 40) for k in range(8)]
+    scored["fixed"][0] = scored_run("p0", 70.0, 40)  # a C2: every height from 5
     text = markdown(summarise(scored, oracle=80.0), scored, 32, {})
     assert "best controllers hold at every height" not in text
+    assert "C2, evolved at 15 alone, works at every height from 5 to 40: reproduced" in text
+    assert "height-invariant: reproduced. 8 of 8" in text
 
 
 def test_a_controller_holds_down_to_the_lowest_height_of_an_unbroken_run():
