@@ -1,6 +1,6 @@
 """Running an experiment: P populations evolved side by side, into a run directory.
 
-The run directory, readable without sagabot::
+The run directory, readable without sagabot:
 
     config.toml             the resolved configuration
     generations.csv         one row per population and generation: fitness, lengths, sizes

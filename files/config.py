@@ -21,7 +21,7 @@ that is not its dataclass's own.
 
 Checks of values stay in each dataclass's ``__post_init__``: it raises ValueError, or ConfigError
 with ``where`` the key below that dataclass, and this module adds the source and the table. Every
-error reads::
+error reads:
 
     {source}: {table.key}: {problem}
 

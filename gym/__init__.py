@@ -3,7 +3,7 @@ stepped as one batch (``ArenaCentreVectorEnv``); ``pip install 'sagabot[gym]'``.
 
 Importing this package registers ``sagabot/ArenaCentre-v0``. Gymnasium 1.x loads no plugins, so
 either import it (``import sagabot.gym``, or ``gymnasium.register_envs(sagabot.gym)``) or name it
-in the id, which makes Gymnasium import it::
+in the id, which makes Gymnasium import it:
 
     env = gymnasium.make("sagabot.gym:sagabot/ArenaCentre-v0")
     envs = gymnasium.make_vec("sagabot.gym:sagabot/ArenaCentre-v0", num_envs=480,

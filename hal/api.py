@@ -1,6 +1,6 @@
 """The sensor/motor API every backend speaks, batch-shaped: N robots (N = 1 for hardware).
 
-A controller's loop, the same in simulation and on the gantry::
+A controller's loop, the same in simulation and on the gantry:
 
     with make_backend(...) as robots:
         robots.set_eyes(mount, accept)

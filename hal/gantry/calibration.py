@@ -3,7 +3,7 @@ and (for the emulator) a MuJoCo rendering of that frame from a head pose.
 
 A real head carries one camera, or several whose images a capture device tiles into one frame;
 either way the frame is cut into pinhole *views*, each with its own intrinsics and
-camera-to-head transform, described by a calibration file (TOML)::
+camera-to-head transform, described by a calibration file (TOML):
 
     width = 192                  # frame size, pixels
     height = 192
