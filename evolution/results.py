@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sagabot.evolution.ablations import Ablation
-from sagabot.evolution.analysis.generalisation import HOLD_SHARE, holds_down_to
+from sagabot.evolution.analysis.generalisation import HOLD_FROM, HOLD_SHARE, holds_down_to
 from sagabot.evolution.analysis.sampling import wall_extent
 from sagabot.evolution.figures import plot_generalisation_by_experiment, plot_sampling_geometry
 from sagabot.evolution.significance import fisher_exact, rank_sum
@@ -31,8 +31,6 @@ NEAR_OPTIMAL = 0.8
 WORKS = 0.5
 #: *paper*: which controllers held at every height from 5 to 40.
 PAPER_HOLDS = "C1 no, C2 yes; the varying-height ones yes"
-#: The height the counts also hold from: the curves of evolved controllers turn below it.
-HOLD_FROM = 7.5
 #: *paper*: the share of populations that reached near-optimal behaviour ("roughly half").
 PAPER_SHARE = 0.5
 #: A run's progress, comparable across runs of different lengths: the first generation whose
@@ -280,9 +278,6 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
         coarse = {p["wall_height"]: p["mean"] for p in r["generalisation"]}
         fine = {p["wall_height"]: p["mean"] for p in seen["fine_curve"]}
 
-        def lowest(h: float | None) -> str:
-            return "none" if h is None else f"{h:g}"
-
         cells = [
             f"{name}/{Path(str(r['run'])).name}",
             f"{seen['mount_deg']:.0f}°",
@@ -292,7 +287,7 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
             ", ".join(f"{v * 64:.0f}/64" for v in seen["fine_centre"]),
             ", ".join(f"{coarse[h]:.1f}" for h in heights),
             ", ".join(f"{fine[h]:.1f}" for h in heights),
-            f"{lowest(r.get('holds_down_to'))} / {lowest(seen['fine_holds_down_to'])}",
+            f"{_height(r.get('holds_down_to'))} / {_height(seen['fine_holds_down_to'])}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
@@ -330,13 +325,18 @@ def _claims(summary: dict[str, object]) -> list[str]:
     return lines
 
 
+def _height(h: float | None) -> str:
+    """A height, or "none"."""
+    return "none" if h is None else f"{h:g}"
+
+
 def _lowest(*experiments: dict[str, object]) -> str:
     """Each experiment's ``holds_down_to`` values, lowest first ("none": does not hold at 40
     or does not work at 15)."""
     cells = []
     for s in experiments:
         values = sorted(s["holds_down_to"], key=lambda h: (h is None, h or 0.0))
-        cells.append(", ".join("none" if h is None else f"{h:g}" for h in values) or "none")
+        cells.append(", ".join(_height(h) for h in values) or "none")
     return " | ".join(cells)
 
 
@@ -506,7 +506,7 @@ def markdown(
     for name, runs in scored.items():
         for r in runs:
             lowest = held_down_to(r["generalisation"], threshold)
-            held = "none" if lowest is None else f"{lowest:g}"
+            held = _height(lowest)
             cells = [
                 f"{name}/{Path(r['run']).name}",
                 f"{r['evolved_fitness']:.1f}",

@@ -185,7 +185,7 @@ def _config_reference(cls: type, read: typing.Callable, none: str | None) -> str
         key = f"{table}.{name}" if table else name
         lines += [f"### `[{table}]`", ""] if table else []
         lines += _rows_header()
-        lines.append(_row(name, hints[name], value, docs.get(name, ""), key, read, none, table))
+        lines.append(_row(name, hints[name], value, docs.get(name, ""), key, read, none))
         lines.append("")
     return "\n".join(lines)
 
@@ -212,7 +212,7 @@ def _rows_header() -> list[str]:
     return ["| key | type | default | accepts | what it is |", "| --- | --- | --- | --- | --- |"]
 
 
-def _row(name, hint, value, doc, key, read, none, table: str = "") -> str:
+def _row(name, hint, value, doc, key, read, none) -> str:
     shown = _toml_value(value, none)
     accepts = "; ".join(_accepts(key, hint, read))
     kind = _kind(hint, none)

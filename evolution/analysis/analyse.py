@@ -21,7 +21,7 @@ import numpy as np
 
 from sagabot.evolution.analysis import rphi
 from sagabot.evolution.analysis.diagram import write_network_diagram
-from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
+from sagabot.evolution.analysis.generalisation import HOLD_FROM, generalisation, holds_down_to
 from sagabot.evolution.analysis.lesions import lesion_table, lesion_variants
 from sagabot.evolution.analysis.pruning import TOLERANCE, prune
 from sagabot.evolution.analysis.sampling import sampling
@@ -272,7 +272,7 @@ def _held(points: list[dict[str, float]]) -> dict[str, object]:
     lowest = holds_down_to(points)
     return {
         "holds_down_to": lowest,
-        "holds_from_7_5": lowest is not None and lowest <= 7.5,
+        "holds_from_7_5": lowest is not None and lowest <= HOLD_FROM,
         "heights": points,
     }
 

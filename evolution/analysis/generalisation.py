@@ -19,6 +19,9 @@ HEIGHTS = tuple(
 )
 #: A controller holds at a height where its mean E is at least this share of its mean at 15.
 HOLD_SHARE = 0.8
+#: The height counts also hold from (``holds_from_7_5``): the curves of evolved controllers
+#: turn below it.
+HOLD_FROM = 7.5
 
 
 def generalisation(
