@@ -518,6 +518,9 @@ def test_a_cycle_start_wakes_a_deaf_device_and_the_waiting_line_runs():
     assert next_output(m) == ["ok"] and not m.deaf
     until(m, lambda: m.state == "Idle")
     assert m.position[0] == pytest.approx(before + 1.0)
+    assert m.deafened == 1  # the machine's own count of the times it went deaf
+    deafened(m)
+    assert m.deafened == 2
 
 
 @pytest.mark.parametrize("second_cancel", ["never", "after the stop"])
@@ -529,6 +532,7 @@ def test_a_single_jog_cancel_leaves_the_device_hearing(second_cancel):
     if second_cancel == "after the stop":
         send(m, JOG_CANCEL)
     assert ask(m, "$J=G91X1F600") == ["ok"] and not m.deaf
+    assert m.deafened == 0
 
 
 # The two axis modes.

@@ -306,6 +306,12 @@ class GrblMachine:
         return self._sys.deaf
 
     @property
+    def deafened(self) -> int:
+        """Times the deaf_on_repeated_cancel fault has struck since power-up: the device's own
+        word, which a host cannot tell from an answer that came late."""
+        return self._sys.deafened
+
+    @property
     def lines(self) -> list[str]:
         """The newest ``LOG_LENGTH`` lines received (as they completed in the RX buffer,
         stripped, upper case), oldest first, whether or not they were run."""

@@ -140,6 +140,12 @@ class GrblEmulator:
             return self.machine.moving
 
     @property
+    def deafened(self) -> int:
+        """Times the machine went deaf after a repeated jog cancel (GrblMachine.deafened)."""
+        with self._lock:
+            return self.machine.deafened
+
+    @property
     def overflows(self) -> int:
         """Bytes lost because the device's RX buffer was full."""
         return self.machine.overflows

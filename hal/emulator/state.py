@@ -58,6 +58,8 @@ class SystemState:
         self.deaf_pending = False
         #: The deaf_on_repeated_cancel fault struck: no line is parsed until ~ or 0x18.
         self.deaf = False
+        #: Times the deaf fault struck since power-up.
+        self.deafened = 0
         #: When the planner last ran dry (EXEC_CYCLE_STOP).
         self.ran_dry_at = -math.inf
         #: What the main loop is doing: READY, PARSING, BLOCKED, DELAY, CRITICAL or RESTART.
@@ -156,7 +158,8 @@ class SystemState:
         EXEC_CYCLE_STOP): a run or jog ends in Idle. What the machine is to do, if anything."""
         if self.cancelling:
             self.name = "Idle"
-            self.deaf = self.deaf or self.deaf_pending
+            if self.deaf_pending and not self.deaf:
+                self.deaf, self.deafened = True, self.deafened + 1
             return "cancelled"
         if self.name == "Hold":
             if self.soft_limit:

@@ -71,6 +71,9 @@ class Rig:
     """Bytes from a second sender on the device's line."""
     said: Callable[[], list[tuple[float, str]]]
     """(time.monotonic(), line) of each line the device sent."""
+    deafened: Callable[[], int | None]
+    """Times the device itself went deaf after a repeated jog cancel (the emulator's own count),
+    or None where the device cannot say (GRBL 1.1h)."""
     froze: Callable[[], float | None]
     """When grbl-sim's stepper freeze struck (FirmwareGantry.froze_at), or None; never on the
     emulator."""
@@ -143,6 +146,7 @@ def _fields(device, *, inject: Callable[[bytes], None]) -> dict:
         "realtime": lambda: device.realtime,
         "said": lambda: device.said,
         "inject": inject,
+        "deafened": lambda: getattr(device, "deafened", None),
         "froze": lambda: getattr(device, "froze_at", None),
         "restart": getattr(device, "restart", _no_restart),
     }

@@ -143,15 +143,21 @@ def test_pauses_longer_than_the_watchdog_never_leave_the_device_deaf(device, tmp
                     times.append(rest - sent)
                     if cancels:
                         moved.append(_travel_after(r, cancels[0]))
-                stats = robot.stats
+            stats = robot.stats  # after close(): what the stop at close sent is counted too
             assert stats.watchdog_trips >= 10
-            # Never deaf: no cycle start woke it and no reset was needed. (An ok garbled by line
-            # noise leaves a line owed: the cycle start that rules deafness out is sent, then the
-            # line is taken as answered, lost_answers.)
-            assert stats.deaf_recoveries == 0
             sent = [b for t, b in r.realtime() if t > connected]
             assert SOFT_RESET not in sent
-            assert sent.count(CYCLE_START) == stats.lost_answers
+            # Every cycle start on the line is one the backend accounted for: a line it woke
+            # (deaf_recoveries) or a line whose garbled ok it took as answered (lost_answers).
+            assert sent.count(CYCLE_START) == stats.deaf_recoveries + stats.lost_answers
+            # Never deaf. The emulator says so itself; from the host, an answer later than
+            # answer_timeout (a starved machine) looks like a device a cycle start woke, so
+            # GRBL 1.1h's half, which cannot say, is judged by the backend's count.
+            deafened = r.deafened()
+            if deafened is not None:
+                assert deafened == 0
+            else:
+                assert stats.deaf_recoveries == 0
             return times, moved
 
         for _session in range(7):
