@@ -209,6 +209,22 @@ class Experiment:
         return self.generation >= self.config.run.generations
 
     # Running.
+    def lengthen(self, generations: int) -> None:
+        """Make the run ``generations`` long (at least as long as it is): resumed, it goes on
+        from where it stands to there, bit-identical to a run started that long, since no
+        generation depends on the run's length. It rewrites config.toml, then the checkpoint; a
+        crash between leaves the two differing, which loading refuses, so lengthen a copy where
+        that matters."""
+        if generations < self.config.run.generations:
+            raise RunError(
+                f"cannot shorten {self.directory} from {self.config.run.generations} to "
+                f"{generations} generations"
+            )
+        run = dataclasses.replace(self.config.run, generations=generations)
+        self.config = dataclasses.replace(self.config, run=run)
+        write_text(self.directory / "config.toml", to_toml(self.config))
+        self._write_checkpoint()
+
     def run(self, generations: int | None = None) -> None:
         """Run until the configured number of generations (or ``generations`` more)."""
         stop = self.config.run.generations

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -80,13 +81,19 @@ def _evolve_set(
     populations: int,
     executor: Executor | None,
     report: Callable[[str], None],
+    continues: str | None = None,
 ) -> list[Path]:
-    """Populations 0..P-1 of one experiment (``config_of(k)``), evolved or resumed."""
+    """Populations 0..P-1 of one experiment (``config_of(k)``), evolved or resumed; where
+    ``continues`` names the set whose runs these lengthen, each starts as a copy of its run."""
     directories = []
     for k in range(populations):
         directory = out / name / f"p{k}"
         config = config_of(k)
         line = lambda text, where=f"{name}/p{k}": report(f"{where}: {text}")  # noqa: E731
+        source = None if continues is None else out / continues / f"p{k}"
+        if not (directory / CHECKPOINT).is_file() and source and (source / CHECKPOINT).is_file():
+            _continue_run(source, directory, config)
+            report(f"{name}/p{k}: continues {continues}/p{k}")
         if (directory / CHECKPOINT).is_file():
             experiment = Experiment(directory, executor=executor, report=line)
             if experiment.config != config:
@@ -101,6 +108,21 @@ def _evolve_set(
             experiment.run()
         directories.append(directory)
     return directories
+
+
+def _continue_run(source: Path, directory: Path, config: ExperimentConfig) -> None:
+    """``directory`` as a copy of the run in ``source`` lengthened to ``config``'s generations:
+    copied and lengthened beside it, then renamed into place, so that an interruption leaves
+    either nothing or the whole copy."""
+    partial = directory.with_name(f"{directory.name}.partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    shutil.copytree(source, partial)
+    experiment = Experiment(partial, report=lambda _line: None)
+    experiment.lengthen(config.run.generations)
+    if experiment.config != config:
+        shutil.rmtree(partial)
+        raise ValueError(f"{source} is not the run that {directory} continues")
+    partial.rename(directory)
 
 
 def evolve_all(
@@ -124,13 +146,17 @@ def evolve_all(
         name: lambda k, h=height: _run_config(base, h, k, generations)
         for name, height in EXPERIMENTS.items()
     }
+    # An ablation that changes nothing but the length goes on from its experiment's runs.
+    continues: dict[str, str] = {}
     for name, ablation in _ablations(ablations).items():
         ablated = load_config(None, {**_flat(base), **ablation.overrides})
         length = ablation.generations(generations, ablation_generations)
         height = EXPERIMENTS[ablation.experiment]
-        plan[f"{ABLATIONS_DIR}/{name}"] = lambda k, c=ablated, h=height, g=length: _run_config(
-            c, h, k, g
-        )
+        key = f"{ABLATIONS_DIR}/{name}"
+        plan[key] = lambda k, c=ablated, h=height, g=length: _run_config(c, h, k, g)
+        same = _run_config(ablated, height, 0, generations) == plan[ablation.experiment](0)
+        if same and length >= generations:
+            continues[key] = ablation.experiment
     counts = {name: populations for name in EXPERIMENTS}
     return {
         name: _evolve_set(
@@ -140,6 +166,7 @@ def evolve_all(
             counts.get(name, ablation_populations or populations),
             executor,
             report,
+            continues.get(name),
         )
         for name, config_of in plan.items()
     }

@@ -115,3 +115,34 @@ def test_an_ablation_of_the_varying_experiment_runs_its_own_length(tmp_path):
     assert list(select(["varying-longer"])) == ["varying-longer"]
     with pytest.raises(ValueError, match="unknown ablation nope: expected one of"):
         select(["nope"])
+
+
+def test_an_ablation_that_only_runs_longer_goes_on_from_its_experiments_runs(tmp_path):
+    """The varying-height experiment for twice as long continues each varying run from where it
+    ended, and ends bit-identical to a run evolved that long from the start."""
+    from sagabot.evolution.ablations import Ablation
+    from sagabot.evolution.config import VARYING
+
+    config = load_config(None, TINY)
+    options = {"populations": 1, "generations": 2, "trials": 2, "oracle_trials": 8}
+    lines = []
+    options |= {"ablations": {"longer": Ablation("varying", {}, "double")}, "report": lines.append}
+    reproduce(tmp_path / "out", config=config, **options)
+    assert "ablations/longer/p0: continues varying/p0" in lines
+    assert "ablations/longer/p0: generation 2 of 4" in lines
+    straight = tmp_path / "straight"
+    Experiment(straight, _run_config(config, VARYING, 0, 4), report=lambda _line: None).run()
+    longer = tmp_path / "out" / "ablations" / "longer" / "p0"
+    for name in ("checkpoint.json", "best.json", "generations.csv", "config.toml"):
+        assert (longer / name).read_bytes() == (straight / name).read_bytes(), name
+    assert not list(longer.parent.glob("*.partial"))
+    # The experiment's own run is left as it was.
+    assert load_config(tmp_path / "out" / "varying" / "p0" / "config.toml").run.generations == 2
+
+
+def test_a_run_cannot_be_shortened(tmp_path):
+    from sagabot.evolution.experiment import RunError
+
+    experiment = Experiment(tmp_path, _run_config(load_config(None, TINY), 15.0, 0, 2))
+    with pytest.raises(RunError, match="cannot shorten .* from 2 to 1 generations"):
+        experiment.lengthen(1)
