@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 
 from sagabot.model import eyes
-from sagabot.model.mjcf import EYE_GROUPS, build_mjcf, set_wall_height
+from sagabot.model.mjcf import EYE_GROUPS, build_model, set_wall_height
 from sagabot.model.params import EYE_HEIGHT, ROBOT_RADIUS, WorldParams
 
 if TYPE_CHECKING:
@@ -293,7 +293,7 @@ class CameraEyes:
     ) -> None:
         self.config = WorldParams() if config is None else config
         if model is None:
-            model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
+            model = build_model(self.config)
         self.model = copy.deepcopy(model)
         self.width, self.height, self.bilinear = width, height, bilinear
         m = self.model

@@ -18,7 +18,7 @@ import numpy as np
 from mujoco.batch import Batch
 
 from sagabot.model import eyes, noise
-from sagabot.model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_mjcf
+from sagabot.model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_model
 from sagabot.model.params import WALL_HEIGHT, WorldParams
 from sagabot.model.sight import Sight
 
@@ -87,7 +87,7 @@ class World:
     def __init__(self, n: int, *, config: WorldParams | None = None, nthread: int = 0) -> None:
         self.config = WorldParams() if config is None else config
         self.n = n
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
+        self.model = build_model(self.config)
         m = self.model
         self.batch = Batch(m, n, nthread=nthread)
         # One Batch call at a time: each reports its failures through the batch's status.

@@ -14,12 +14,12 @@ from sagabot.evolution.fidelity import (
     format_table,
     holds,
 )
-from sagabot.model.mjcf import build_mjcf
+from sagabot.model.mjcf import build_model
 from sagabot.model.params import WorldParams
 
 
 def compiled(**overrides):
-    return mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(**overrides)))
+    return build_model(WorldParams(**overrides))
 
 
 def test_the_physics_options_reach_the_compiled_model():

@@ -8,7 +8,7 @@ import pytest
 
 from sagabot.cli import main
 from sagabot.model import noise
-from sagabot.model.mjcf import WHISKER_ANGLES, build_mjcf
+from sagabot.model.mjcf import WHISKER_ANGLES, build_model
 from sagabot.model.params import WorldParams
 
 
@@ -23,7 +23,7 @@ def test_exported_model_loads_standalone(tmp_path, capsys):
 
 def test_body_and_arena_have_the_papers_dimensions():
     scale = 0.01
-    model = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=scale)))
+    model = build_model(WorldParams(scale=scale))
     radius, half_height = model.geom("chassis").size[:2] / scale
     assert (radius, 2 * half_height) == pytest.approx((2.0, 4.0))
     walls = [i for i in range(model.ngeom) if model.geom(i).name.startswith("wall")]
@@ -35,7 +35,7 @@ def test_body_and_arena_have_the_papers_dimensions():
 
 
 def test_whiskers_point_out_at_the_papers_angles():
-    model = mujoco.MjModel.from_xml_string(build_mjcf())
+    model = build_model()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     for name, angle in WHISKER_ANGLES.items():
@@ -46,8 +46,8 @@ def test_whiskers_point_out_at_the_papers_angles():
 
 
 def test_scale_is_configurable():
-    small = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=0.01)))
-    large = mujoco.MjModel.from_xml_string(build_mjcf(WorldParams(scale=0.05)))
+    small = build_model(WorldParams(scale=0.01))
+    large = build_model(WorldParams(scale=0.05))
     assert large.geom("chassis").size[0] == pytest.approx(5 * small.geom("chassis").size[0])
 
 

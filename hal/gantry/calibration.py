@@ -60,7 +60,7 @@ from sagabot.model.camera import (
     project,
     sample_pixels,
 )
-from sagabot.model.mjcf import build_mjcf, set_wall_height
+from sagabot.model.mjcf import build_model, set_wall_height
 from sagabot.model.params import ARENA_RADIUS, EYE_HEIGHT, WALL_HEIGHT, WorldParams
 
 #: Pixels a sample must keep from the edge of its view's crop.
@@ -387,7 +387,7 @@ class HeadCamera:
                     "principal point at the crop's centre"
                 )
         self._tile_w, self._tile_h = tiles.pop()
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.config))
+        self.model = build_model(self.config)
         m = self.model
         set_wall_height(m, wall_height, self.config)
         self._cam = m.camera(EYE_CAMERAS[0]).id
