@@ -6,7 +6,9 @@ allows (a pose oracle)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Sequence
 
@@ -23,10 +25,12 @@ from sagabot.evolution.trial import TraceRecorder, drive_open_loop, run_trial
 from sagabot.hal.sim import SimBackend
 from sagabot.model.params import (
     ACCEPT_RANGE,
+    DRIVES,
     MAX_CENTRE_DISTANCE,
     MOUNT_RANGE,
     WALL_HEIGHT,
     WALL_HEIGHT_RANGE,
+    WorldParams,
 )
 
 BENCH_TOKEN_BITS = (1, 4, 8, 16)
@@ -126,58 +130,73 @@ class EvaluationBench:
 
 
 def bench_evaluation(
-    population: int = 60, *, rounds: int = 5, seed: int = 0, steps: int = 100
-) -> EvaluationBench:
+    population: int = 60,
+    *,
+    rounds: int = 5,
+    seed: int = 0,
+    steps: int = 100,
+    drives: Sequence[str] = DRIVES,
+) -> dict[str, EvaluationBench]:
     """Median seconds of one generation's evaluation (sensing, networks, physics, scores), in
     the default groups and pipelined in PIPELINED_GROUPS, and of the same batch's physics alone:
     the evaluation's own motor commands (recorded in a warm-up evaluation) replayed open loop,
-    which steps exactly the evaluation's physics, and random commands. The four interleaved,
-    their order rotated round by round."""
+    which steps exactly the evaluation's physics, and random commands; on each of ``drives``
+    (``WorldParams.drive``, its own physics). Every (drive, mode) interleaved, their order
+    rotated round by round, so that the drives see the same machine load."""
     rng = np.random.default_rng(seed)
     genotypes = [random_genotype(rng) for _ in range(population)]
-    task = Task(TrialParams(steps=steps))
-    draws = task.draw(rng, population)
-    n = population * task.trials.trials
+    trials = TrialParams(steps=steps)
+    draws = Task(trials).draw(rng, population)
+    n = population * trials.trials
     heights = None if draws.wall_heights is None else draws.wall_heights.reshape(n)
     random_motors = rng.uniform(-1, 1, (steps, n, 2))
-    with SimBackend(n) as robots:
-        recorder = TraceRecorder(activity=False)
-        evaluate(genotypes, draws, task=task, backend=robots, observers=[recorder])  # warm-up
-        trace = recorder.trace()
+    runs: dict[tuple[str, str], Callable[[], object]] = {}
+    with contextlib.ExitStack() as stack:
+        for drive in drives:
+            task = Task(trials, world=WorldParams(drive=drive))
+            robots = stack.enter_context(SimBackend(n, config=task.world))
+            recorder = TraceRecorder(activity=False)
+            evaluate(genotypes, draws, task=task, backend=robots, observers=[recorder])  # warm-up
+            trace = recorder.trace()
 
-        def physics(motors: np.ndarray) -> np.ndarray:
-            robots.reset(
-                draws.poses.reshape(n, 3), wall_heights=heights, seeds=draws.seeds.reshape(n)
+            def physics(motors: np.ndarray, robots: SimBackend = robots) -> np.ndarray:
+                robots.reset(
+                    draws.poses.reshape(n, 3), wall_heights=heights, seeds=draws.seeds.reshape(n)
+                )
+                drive_open_loop(robots, motors)
+                return robots.pose()
+
+            if not np.array_equal(physics(trace.motors), trace.poses[-1]):
+                raise RuntimeError(
+                    "replaying the evaluation's commands did not step the same physics"
+                )
+            runs[drive, "physics"] = functools.partial(physics, trace.motors)
+            runs[drive, "evaluation"] = functools.partial(
+                evaluate, genotypes, draws, task=task, backend=robots
             )
-            drive_open_loop(robots, motors)
-            return robots.pose()
-
-        if not np.array_equal(physics(trace.motors), trace.poses[-1]):
-            raise RuntimeError("replaying the evaluation's commands did not step the same physics")
-        runs = {
-            "physics": lambda: physics(trace.motors),
-            "evaluation": lambda: evaluate(genotypes, draws, task=task, backend=robots),
-            "pipelined": lambda: evaluate(
-                genotypes, draws, task=task, backend=robots, groups=PIPELINED_GROUPS
-            ),
-            "random": lambda: physics(random_motors),
-        }
+            runs[drive, "pipelined"] = functools.partial(
+                evaluate, genotypes, draws, task=task, backend=robots, groups=PIPELINED_GROUPS
+            )
+            runs[drive, "random"] = functools.partial(physics, random_motors)
         names = list(runs)
-        times: dict[str, list[float]] = {name: [] for name in runs}
+        times: dict[tuple[str, str], list[float]] = {name: [] for name in runs}
         for r in range(rounds):
             k = r % len(names)
-            for name in names[k:] + names[:k]:  # each mode first in turn
+            for name in names[k:] + names[:k]:  # each first in turn
                 start = time.perf_counter()
                 runs[name]()
                 times[name].append(time.perf_counter() - start)
     median = {name: float(np.median(seconds)) for name, seconds in times.items()}
-    return EvaluationBench(
-        robots=n,
-        physics_seconds=median["physics"],
-        evaluation_seconds=median["evaluation"],
-        pipelined_seconds=median["pipelined"],
-        random_seconds=median["random"],
-    )
+    return {
+        drive: EvaluationBench(
+            robots=n,
+            physics_seconds=median[drive, "physics"],
+            evaluation_seconds=median[drive, "evaluation"],
+            pipelined_seconds=median[drive, "pipelined"],
+            random_seconds=median[drive, "random"],
+        )
+        for drive in drives
+    }
 
 
 DEFAULT_SIZES = (1, 64, 480)
@@ -199,6 +218,8 @@ class WorldBench:
     """Median robot control timesteps per second, physics only."""
     sensing: float
     """Median robot control timesteps per second with full sensing."""
+    drive: str = "wheels"
+    """``WorldParams.drive``, with its own physics."""
 
     @property
     def ratio(self) -> float:
@@ -213,50 +234,61 @@ def bench_world(
     round_steps: int = ROUND_STEPS,
     nthread: int = 0,
     seed: int = 0,
+    drives: Sequence[str] = DRIVES,
     report: Callable[[str], None] | None = None,
 ) -> list[WorldBench]:
-    """Time both modes at each batch size; return the medians."""
+    """Time both modes at each batch size on each of ``drives``, all of a size interleaved
+    round by round; return the medians."""
     results = []
     for n in sizes:
         rng = np.random.default_rng(seed)
-        with SimBackend(n, nthread=nthread) as robots:
-            radius = np.sqrt(rng.uniform(0, BENCH_RADIUS**2, n))
-            angle = rng.uniform(-np.pi, np.pi, n)
-            poses = np.column_stack(
-                [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi, n)]
-            )
-            robots.reset(poses, seeds=seed)
-            motors = rng.uniform(-1, 1, (round_steps, n, 2))
+        radius = np.sqrt(rng.uniform(0, BENCH_RADIUS**2, n))
+        angle = rng.uniform(-np.pi, np.pi, n)
+        poses = np.column_stack(
+            [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi, n)]
+        )
+        motors = rng.uniform(-1, 1, (round_steps, n, 2))
+        runs: dict[tuple[str, str], Callable[[], None]] = {}
+        with contextlib.ExitStack() as stack:
+            for drive in drives:
+                robots = stack.enter_context(
+                    SimBackend(n, nthread=nthread, config=WorldParams(drive=drive))
+                )
+                robots.reset(poses, seeds=seed)
 
-            def physics(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
-                drive_open_loop(robots, motors)
+                def physics(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
+                    drive_open_loop(robots, motors)
 
-            def sensing(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
-                for command in motors:
-                    robots.read()
-                    robots.drive(command)
-                    robots.step()
-                    robots.pose()
+                def sensing(robots: SimBackend = robots, motors: np.ndarray = motors) -> None:
+                    for command in motors:
+                        robots.read()
+                        robots.drive(command)
+                        robots.step()
+                        robots.pose()
 
-            sensing()  # warm-up: first calls register bound fields and allocate
-            times: dict[str, list[float]] = {"physics": [], "sensing": []}
+                sensing()  # warm-up: first calls register bound fields and allocate
+                runs[drive, "physics"], runs[drive, "sensing"] = physics, sensing
+            times: dict[tuple[str, str], list[float]] = {name: [] for name in runs}
             for _ in range(rounds):
-                for name, run in (("physics", physics), ("sensing", sensing)):
+                for name, run in runs.items():
                     start = time.perf_counter()
                     run()
                     times[name].append(time.perf_counter() - start)
         rate = {k: n * round_steps / float(np.median(v)) for k, v in times.items()}
-        result = WorldBench(n=n, physics=rate["physics"], sensing=rate["sensing"])
-        results.append(result)
-        if report is not None:
-            report(format_row(result))
+        for drive in drives:
+            result = WorldBench(
+                n=n, physics=rate[drive, "physics"], sensing=rate[drive, "sensing"], drive=drive
+            )
+            results.append(result)
+            if report is not None:
+                report(format_row(result))
     return results
 
 
 def format_row(result: WorldBench) -> str:
     """One line of the benchmark's table."""
     return (
-        f"N={result.n:<5d} physics {result.physics:9.0f} steps/s   "
+        f"{result.drive:<7s} N={result.n:<5d} physics {result.physics:9.0f} steps/s   "
         f"full sensing {result.sensing:9.0f} steps/s   ratio {result.ratio:.2f}"
     )
 

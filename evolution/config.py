@@ -1,9 +1,10 @@
 """An experiment's configuration: TOML files a person can read, every key checked.
 
-A file has the tables ``[run]``, ``[trials]``, ``[saga]``, ``[network]``, ``[genotype]`` and
-``[fitness]``; every key is optional (the defaults are the paper's values, and ours where the paper
-is silent) and every key is checked (``sagabot.files.config``): an unknown table or key, or a value
-of the wrong type, is an error naming the file, the key and what was expected.
+A file has the tables ``[run]``, ``[trials]``, ``[saga]``, ``[network]``, ``[genotype]``,
+``[fitness]`` and ``[world]``; every key is optional (the defaults are the paper's values, and
+ours where the paper is silent) and every key is checked (``sagabot.files.config``): an unknown
+table or key, or a value of the wrong type, is an error naming the file, the key and what was
+expected.
 ``trials.wall_height = "varying"`` draws each trial's wall height from ``trials.wall_range``. The
 resolved configuration is written back as TOML into every run directory.
 """
@@ -20,7 +21,7 @@ from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.saga.generation import SagaParams
 from sagabot.evolution.task import FitnessParams, TrialParams
 from sagabot.files.config import NO_FILE, ConfigError, from_table, read_toml, to_table, toml_text
-from sagabot.model.params import ACCEPT_RANGE
+from sagabot.model.params import ACCEPT_RANGE, DRIVES, WorldParams
 
 __all__ = [
     "VARYING",
@@ -28,6 +29,7 @@ __all__ = [
     "ExperimentConfig",
     "GenotypeParams",
     "RunParams",
+    "WorldConfig",
     "config_from_dict",
     "config_to_dict",
     "file_matches",
@@ -101,6 +103,25 @@ class GenotypeParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class WorldConfig:
+    """The simulated world the trials run in."""
+
+    drive: str = "wheels"
+    """How the robot moves: "wheels" (driven wheels and castors on the floor) or "planar" (the
+    same body on planar joints, no floor: cheaper physics; docs/results/benchmarks.md)."""
+
+    def __post_init__(self) -> None:
+        if self.drive not in DRIVES:
+            raise ConfigError(
+                f"must be one of {', '.join(DRIVES)}, got {self.drive!r}", where="drive"
+            )
+
+    def params(self) -> WorldParams:
+        """The world's physical parameters."""
+        return WorldParams(drive=self.drive)
+
+
+@dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     run: RunParams = dataclasses.field(default_factory=RunParams)
     trials: TrialParams = dataclasses.field(default_factory=TrialParams)
@@ -108,6 +129,7 @@ class ExperimentConfig:
     network: NetworkParams = dataclasses.field(default_factory=NetworkParams)
     genotype: GenotypeParams = dataclasses.field(default_factory=GenotypeParams)
     fitness: FitnessParams = dataclasses.field(default_factory=FitnessParams)
+    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
 
     def __post_init__(self) -> None:
         bits, low, high = self.genotype.initial_bits, self.saga.min_bits, self.saga.max_bits

@@ -46,9 +46,11 @@ def evaluate(
     Args:
       genotypes: the P individuals.
       draws: their trials, shaped (P, T, ...).
-      task: the trial length and E's constants (the run's ``[trials]`` and ``[fitness]``).
+      task: the trial length, E's constants and the world (the run's ``[trials]``,
+        ``[fitness]`` and ``[world]``).
       params: the network constants.
-      backend: N = P x T robots to run on (made, and closed, here if None).
+      backend: N = P x T robots to run on, in the task's world (made, and closed, here if
+        None).
       progress: called as progress(t, steps) before each timestep.
       observers: watch the trial as well (a ``TraceRecorder`` keeps every step).
       groups: groups of robots pipelined in the trial loop; the scores do not depend on it.
@@ -60,7 +62,12 @@ def evaluate(
     controller = evolved(genotypes, draws.network_keys(), params, trials=t, max_accept=max_accept)
     if progress is not None:
         observers = (*observers, Progress(progress, task.steps))
-    robots = SimBackend(p * t) if backend is None else backend
+    world = getattr(getattr(backend, "world", None), "config", task.world)
+    if world != task.world:
+        raise ValueError(
+            f"the backend simulates another world ({world}) than the task's ({task.world})"
+        )
+    robots = SimBackend(p * t, config=task.world) if backend is None else backend
     try:
         trace = run_trial(
             robots, controller, task, draws, observers=observers, activity=False, groups=groups

@@ -237,7 +237,7 @@ class Experiment:
         """Evaluate the current generation of every population, record it, breed the next."""
         start = time.perf_counter()
         c = self.config
-        task = Task(c.trials, c.fitness)
+        task = Task(c.trials, c.fitness, c.world.params())
         draws = [task.draw(s.rng, len(s.genotypes)) for s in self.states]
         everyone = [g for s in self.states for g in s.genotypes]
         scores = self.executor.evaluate(

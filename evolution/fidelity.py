@@ -68,6 +68,10 @@ CANDIDATES: dict[str, dict[str, object]] = {
         "solver_tolerance": 1e-5,
         "disabled": UNNEEDED,
     },
+    "planar": {"drive": "planar"},
+    "planar, substeps 6": {"drive": "planar", "substeps": 6},
+    "planar, substeps 8": {"drive": "planar", "substeps": 8},
+    "planar, substeps 10": {"drive": "planar", "substeps": 10},
 }
 #: What a setting is measured on against the reference (``SettingResult``'s fields).
 MEASURES = (

@@ -51,13 +51,15 @@ def replay(
     if wall_height is not None:
         height = None if wall_height == VARYING else _height(wall_height)
         conditions = dataclasses.replace(conditions, wall_height=height)
-    task = Task(dataclasses.replace(conditions, trials=trials), config.fitness)
+    task = Task(
+        dataclasses.replace(conditions, trials=trials), config.fitness, config.world.params()
+    )
     draws = task.draw(np.random.default_rng(seed), 1)
     keys = draws.network_keys()
     controller = from_networks([saved.eyes], [saved.network], keys, config.network, trials=trials)
     frames = VideoFrames()
     out = Path(out)
-    with SimBackend(trials) as robots:
+    with SimBackend(trials, config=task.world) as robots:
         trace = run_trial(robots, controller, task, draws, observers=[frames])
         video = write_trial_video(out / "replay.webm", frames.recorder)
     scores = trace.score

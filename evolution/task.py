@@ -20,7 +20,7 @@ import numpy as np
 
 from sagabot.files.config import is_int, is_number
 from sagabot.model.noise import robot_keys
-from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE
+from sagabot.model.params import MAX_CENTRE_DISTANCE, WALL_HEIGHT, WALL_HEIGHT_RANGE, WorldParams
 
 #: *paper*: the scale factor s of E.
 SCALE = 16.0
@@ -51,6 +51,8 @@ class FitnessParams:
 
 #: The paper's E: s = 16 over distances normalised by 18.
 PAPER_FITNESS = FitnessParams()
+#: The world of a task that names none: the wheeled robot (``WorldParams``'s defaults).
+DEFAULT_WORLD = WorldParams()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,10 +148,12 @@ def check_start(start: object, what: str = "start") -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class Task:
     """The paper's task: the start distribution and trial set-up, the trial length, E with the
-    run's constants, and fitness as the worst of an individual's trials."""
+    run's constants, fitness as the worst of an individual's trials, and the world the trials
+    run in (the run's ``[world]``)."""
 
     trials: TrialParams = TrialParams()
     fitness: FitnessParams = PAPER_FITNESS
+    world: WorldParams = DEFAULT_WORLD
 
     @property
     def steps(self) -> int:

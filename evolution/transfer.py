@@ -106,7 +106,8 @@ def run_controller(
     if backend.n != 1:
         raise ValueError(f"a transfer runs one robot; the backend has {backend.n}")
     config = saved.config
-    task = Task(dataclasses.replace(config.trials, trials=1, steps=steps), config.fitness)
+    trials = dataclasses.replace(config.trials, trials=1, steps=steps)
+    task = Task(trials, config.fitness, config.world.params())
     draws = TrialDraws.single(start, wall_height, seed)
     controller = from_networks([saved.eyes], [saved.network], draws.network_keys(), config.network)
     path = Path(trace_path)
@@ -137,6 +138,8 @@ class TransferReport:
     details: dict[str, object]
     """What ``summary`` holds: E, the distances, and a hardware backend's late timesteps and
     watchdog stops."""
+    trajectories: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    """(steps + 1, 3) x, y, heading on the backend (by its label) and in the simulator ("sim")."""
 
 
 def transfer(
@@ -209,7 +212,7 @@ def transfer(
     summary.update(_hardware(backend))
     sim_score = distance = sim_path = None
     if compare:
-        with SimBackend(1) as sim:
+        with SimBackend(1, config=config.world.params()) as sim:
             height = wall_height if wall_height is not None else config.trials.wall_height
             sim_made = run_controller(
                 sim,
@@ -247,6 +250,7 @@ def transfer(
         plot=plot,
         summary=path,
         details=summary,
+        trajectories=trajectories,
     )
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import mujoco
 
-from sagabot.model.params import WorldParams
+from sagabot.model.params import DRIVES, WorldParams
 from sagabot.model.spec import arena, body, export
 from sagabot.model.spec.arena import GRAVITY, arena_geom_ids, arena_geom_z, set_wall_height
 from sagabot.model.spec.body import (
@@ -32,7 +32,7 @@ from sagabot.model.spec.body import (
     WHISKER_DAMPING_TIME,
     WHISKER_RANGE,
 )
-from sagabot.model.spec.drives import DEFAULT_DRIVE, DRIVES
+from sagabot.model.spec.drives import BUILDERS
 from sagabot.model.spec.numbers import REFERENCE_SCALE
 from sagabot.model.spec.surfaces import (
     CONTACT_WIDTH,
@@ -80,31 +80,29 @@ __all__ = [
 ]
 
 
-def build_spec(config: WorldParams | None = None, *, drive: str = DEFAULT_DRIVE) -> mujoco.MjSpec:
-    """The spec of one robot in its arena (metres; wall at its default height 15), with the
-    drive named ``drive`` (one of ``DRIVES``)."""
+def build_spec(config: WorldParams | None = None) -> mujoco.MjSpec:
+    """The spec of one robot in its arena (metres; wall at its default height 15), on its
+    drive (``config.drive``, one of ``DRIVES``)."""
     c = WorldParams() if config is None else config
     if not isinstance(c, WorldParams):
         raise TypeError(f"config must be a WorldParams, got {type(c).__name__}")
-    if drive not in DRIVES:
-        raise ValueError(f"drive must be one of {', '.join(DRIVES)}, got {drive!r}")
     spec = mujoco.MjSpec()
     arena.build(spec, c)
     robot = body.add_robot(spec, c)
     # The drive's parts come before the whiskers: bodies, joints and geoms are numbered in the
     # order they are added, and this is the order the model has always had.
-    DRIVES[drive](spec, robot, c)
+    BUILDERS[c.drive](spec, robot, c)
     body.add_whiskers(robot, c)
     body.add_touch_sensors(spec)
     return spec
 
 
-def build_model(config: WorldParams | None = None, *, drive: str = DEFAULT_DRIVE) -> mujoco.MjModel:
+def build_model(config: WorldParams | None = None) -> mujoco.MjModel:
     """The compiled model of one robot in its arena (``build_spec``)."""
-    return build_spec(config, drive=drive).compile()
+    return build_spec(config).compile()
 
 
-def build_mjcf(config: WorldParams | None = None, *, drive: str = DEFAULT_DRIVE) -> str:
+def build_mjcf(config: WorldParams | None = None) -> str:
     """The MJCF text of one robot in its arena (``build_spec``): it compiles to the same model,
     field for field, as ``build_model``."""
-    return export.to_xml(build_spec(config, drive=drive))
+    return export.to_xml(build_spec(config))

@@ -37,6 +37,14 @@ INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
 SOLVERS = ("Newton", "CG", "PGS")
 CONES = ("pyramidal", "elliptic")
 WHEEL_SHAPES = ("cylinder", "sphere")
+#: How the robot moves (``WorldParams.drive``): on two driven wheels and two castors on the
+#: floor, or as a body on slide x, slide y and hinge z joints driven through the wheels' contact
+#: points, with no floor contacts and no gravity (model/spec/planar.py).
+DRIVES = ("wheels", "planar")
+#: Each drive's own physics, where ``WorldParams`` names none: substeps per control timestep and
+#: integrator. The wheels' stiff floor contacts take 10 ms Euler steps; the planar drive holds
+#: to the wheels' 1 ms reference at 20 ms implicit steps (``sagabot bench fidelity``).
+DRIVE_PHYSICS = {"wheels": (10, "Euler"), "planar": (5, "implicitfast")}
 #: Turning these off changes nothing this model relies on: it has no equality constraints, no
 #: joint friction loss and no parent-child contacts (its contact bits exclude them), its
 #: commands are clipped to the control range before they are set, and ``eulerdamp`` only
@@ -58,13 +66,18 @@ class WorldParams:
 
     scale: float = 0.01
     """Metres per arena unit."""
+    drive: str = "wheels"
+    """How the robot moves: one of DRIVES. "wheels": two driven wheels and two castors rolling
+    on the floor (the reference); "planar": the same body on planar joints, each wheel's
+    command driving its contact point along its rolling direction, with no floor (cheaper)."""
     # Open: the drive. Top speed 0.9 units per control timestep: 16 units in 18 timesteps.
     top_speed: float = 9.0
     """Forward speed at full motor command, units per second."""
     control_dt: float = 0.1
     """Seconds per control timestep."""
-    substeps: int = 10
-    """Physics substeps per control timestep (physics dt = control_dt / substeps)."""
+    substeps: int | None = None
+    """Physics substeps per control timestep (physics dt = control_dt / substeps); None: the
+    drive's own (DRIVE_PHYSICS; ``physics_substeps``)."""
     wheel_radius: float = 0.8
     wheel_base: float = 3.0
     """Distance between the two drive wheels' contact points."""
@@ -97,8 +110,9 @@ class WorldParams:
     then one of s² + 1 levels, which a network evolved at 4 x 4 has not met)."""
     # Open: how the physics is integrated (``sagabot bench fidelity`` holds each choice to a fine
     # reference).
-    integrator: str = "Euler"
-    """MuJoCo's integrator: one of INTEGRATORS."""
+    integrator: str | None = None
+    """MuJoCo's integrator: one of INTEGRATORS; None: the drive's own (DRIVE_PHYSICS;
+    ``physics_integrator``)."""
     solver: str = "Newton"
     """MuJoCo's constraint solver: one of SOLVERS."""
     cone: str = "pyramidal"
@@ -135,7 +149,7 @@ class WorldParams:
             raise ValueError(
                 f"WorldParams.supersample must be an integer in [1, 64], got {self.supersample!r}"
             )
-        if not (is_int(self.substeps) and self.substeps >= 1):
+        if self.substeps is not None and not (is_int(self.substeps) and self.substeps >= 1):
             raise ValueError(f"WorldParams.substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("motor_noise", "motion_noise"):
             value = getattr(self, name)
@@ -151,7 +165,7 @@ class WorldParams:
                 f"got {self.wall_height_max!r}"
             )
         for name, allowed in (
-            ("integrator", INTEGRATORS),
+            ("drive", DRIVES),
             ("solver", SOLVERS),
             ("cone", CONES),
             ("wheel_shape", WHEEL_SHAPES),
@@ -161,6 +175,11 @@ class WorldParams:
                     f"WorldParams.{name} must be one of {', '.join(allowed)}, "
                     f"got {getattr(self, name)!r}"
                 )
+        if self.integrator is not None and self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"WorldParams.integrator must be one of {', '.join(INTEGRATORS)}, "
+                f"got {self.integrator!r}"
+            )
         if not (is_int(self.solver_iterations) and self.solver_iterations >= 1):
             raise ValueError(
                 "WorldParams.solver_iterations must be an integer >= 1, "
@@ -188,8 +207,18 @@ class WorldParams:
             )
 
     @property
+    def physics_substeps(self) -> int:
+        """Physics substeps per control timestep: ``substeps``, or the drive's own."""
+        return DRIVE_PHYSICS[self.drive][0] if self.substeps is None else self.substeps
+
+    @property
+    def physics_integrator(self) -> str:
+        """MuJoCo's integrator: ``integrator``, or the drive's own."""
+        return DRIVE_PHYSICS[self.drive][1] if self.integrator is None else self.integrator
+
+    @property
     def physics_dt(self) -> float:
-        return self.control_dt / self.substeps
+        return self.control_dt / self.physics_substeps
 
     @property
     def wheel_speed_max(self) -> float:

@@ -1,9 +1,9 @@
 """N robots, each alone in its own arena with its own wall height, stepped as one MuJoCo batch.
 
 This is the fast path under the HAL: methods take and give (N, ...) arrays in arena units and
-radians and check nothing (the HAL checks). A control timestep is ``config.substeps`` physics
-substeps run by one ``Batch.step`` call on the batch's C thread pool; the photoreceptors read
-what ``Batch.ray`` gives for all N x 32 sample rays, decided from the arena's geometry
+radians and check nothing (the HAL checks). A control timestep is ``config.physics_substeps``
+physics substeps run by one ``Batch.step`` call on the batch's C thread pool; the photoreceptors
+read what ``Batch.ray`` gives for all N x 32 sample rays, decided from the arena's geometry
 (``sagabot.model.sight``) and cast only where that is too close to call. Results are
 bit-identical for any thread count, and robot k of a batch behaves exactly as the same robot
 (same pose, wall height, eyes and noise key) alone.
@@ -19,8 +19,9 @@ from mujoco.batch import Batch
 
 from sagabot.model import eyes, noise
 from sagabot.model.mjcf import EYE_GROUPS, TACTILE_NAMES, arena_geom_ids, arena_geom_z, build_model
-from sagabot.model.params import WALL_HEIGHT, WorldParams
+from sagabot.model.params import ARENA_RADIUS, WALL_HEIGHT, WorldParams
 from sagabot.model.sight import Sight
+from sagabot.model.spec.planar import ROOT_JOINTS
 
 _NOISE_CHANNELS = 5  # left wheel, right wheel, push x, push y, push yaw
 # MuJoCo resets a simulation whose state turns non-finite and only counts a warning: a robot
@@ -31,6 +32,10 @@ _DIVERGENCE_WARNINGS = [
     int(mujoco.mjtWarning.mjWARN_BADQACC),
     int(mujoco.mjtWarning.mjWARN_BADCTRL),
 ]
+#: How many control timesteps at top speed a robot skipping collision detection keeps from the
+#: wall: it steps one, and the margin covers pushes and rebounds.
+_FREE_MARGIN = 2.0
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 #: Every robot of the batch, as the ``rows`` of a method.
 ALL = slice(None)
 #: Eye settings of a new world, until set_eyes: radians.
@@ -69,6 +74,35 @@ def _rotation(quat: np.ndarray) -> list[list[np.ndarray]]:
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ]
+
+
+def _reach(model: mujoco.MjModel, robot: int) -> float:
+    """Metres: how far from the robot's origin any geom of it can reach in the plane, whatever
+    its joints (each geom's body's offset from its parent, up to the robot, plus the geom's
+    offset and bounding radius)."""
+    reach = 0.0
+    for g in range(model.ngeom):
+        body = int(model.geom_bodyid[g])
+        if int(model.body_rootid[body]) != robot:
+            continue
+        extent = float(np.linalg.norm(model.geom_pos[g][:2])) + float(model.geom_rbound[g])
+        while body != robot:
+            extent += float(np.linalg.norm(model.body_pos[body][:2]))
+            body = int(model.body_parentid[body])
+        reach = max(reach, extent)
+    return reach
+
+
+def _yaw_quat(heading: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (w, x, y, z) of headings about z."""
+    half = np.asarray(heading) / 2
+    zero = np.zeros_like(half)
+    return np.stack([np.cos(half), zero, zero, np.sin(half)], axis=-1)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles in (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
 
 
 class World:
@@ -114,9 +148,10 @@ class World:
             )
         self._sensordata = self.batch.bind("sensordata")
         self._robot = m.body("robot").id
-        root = m.joint("root")
-        self._root_q = int(root.qposadr[0])
-        self._root_v = int(root.dofadr[0])
+        # The root: a free joint (x, y, z, quaternion) on wheels, or the planar drive's slides
+        # and hinge (x, y, heading), consecutive in qpos.
+        self._planar = self.config.drive == "planar"
+        self._root_q = int(m.joint(ROOT_JOINTS[0] if self._planar else "root").qposadr[0])
         self._tactile_adr = np.array([int(m.sensor(name).adr[0]) for name in TACTILE_NAMES])
         # Which geoms are white, from the model's own materials: rays and pixels agree by design.
         rgba = np.where(m.geom_matid[:, None] >= 0, m.mat_rgba[m.geom_matid], m.geom_rgba)
@@ -139,6 +174,11 @@ class World:
         self._push_scale = c.motion_noise * np.array(
             [mass * accel, mass * accel, yaw_inertia * spin]
         )
+        # The planar robot touches nothing but the wall: a robot that cannot reach it within a
+        # control timestep skips collision detection, which finds nothing there anyway.
+        self._flags = self.batch.expand("opt.disableflags") if self._planar else None
+        self._free_radius = (ARENA_RADIUS - _reach(m, self._robot) / c.scale) * c.scale
+        self._free_radius -= _FREE_MARGIN * c.top_speed * c.control_dt * c.scale
         self.wall_heights = np.full(n, WALL_HEIGHT)
         self.set_eyes(np.full(n, DEFAULT_MOUNT), np.full(n, DEFAULT_ACCEPT))
         self.keys = noise.robot_keys(0, n)
@@ -151,12 +191,11 @@ class World:
         q = np.broadcast_to(self._initial_qpos, self._qpos.shape).copy()
         q[:, self._root_q] = poses[:, 0] * s
         q[:, self._root_q + 1] = poses[:, 1] * s
-        q[:, self._root_q + 2] = 0.0
-        half = poses[:, 2] / 2
-        q[:, self._root_q + 3 : self._root_q + 7] = np.stack(
-            [np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)],
-            axis=-1,
-        )
+        if self._planar:
+            q[:, self._root_q + 2] = poses[:, 2]
+        else:
+            q[:, self._root_q + 2] = 0.0
+            q[:, self._root_q + 3 : self._root_q + 7] = _yaw_quat(poses[:, 2])
         self._qpos[:] = q
         self._qvel[:] = 0.0
         self.stop()
@@ -200,15 +239,20 @@ class World:
         c = self.config
         u = noise.uniform(self.keys[rows], self._clock[rows], _NOISE_CHANNELS)
         command = np.clip(motors + c.motor_noise * u[:, :2], -1.0, 1.0)
-        self._ctrl[rows] = command * c.wheel_speed_max
+        self._ctrl[rows, :2] = command * c.wheel_speed_max
         push = u[:, 2:] * self._push_scale
         self._xfrc[rows, self._robot, 0] = push[:, 0]
         self._xfrc[rows, self._robot, 1] = push[:, 1]
         self._xfrc[rows, self._robot, 5] = push[:, 2]
         start, stop, _ = rows.indices(self.n)
         ids = None if (start, stop) == (0, self.n) else np.arange(start, stop, dtype=np.int32)
+        if self._flags is not None:
+            q = self._qpos[rows, self._root_q : self._root_q + 2]
+            free = np.hypot(q[:, 0], q[:, 1]) < self._free_radius
+            base = int(self.model.opt.disableflags)
+            self._flags[rows] = np.where(free, base | _NO_CONTACT, base)
         with self._calls:
-            self.batch.step(ids, nstep=c.substeps)
+            self.batch.step(ids, nstep=c.physics_substeps)
         self._clock[rows] += 1
         diverged = (self.batch.warning[rows, _DIVERGENCE_WARNINGS, 1] > 0).any(axis=1)
         if diverged.any():
@@ -222,8 +266,19 @@ class World:
     def poses(self, rows: slice = ALL) -> np.ndarray:
         """(R, 3) x, y (arena units, centre at the origin) and heading (radians, in (-pi, pi])
         of the robots ``rows``."""
+        if self._planar:
+            q = self._qpos[rows, self._root_q : self._root_q + 3]
+            return np.column_stack([q[:, :2] / self.config.scale, _wrap(q[:, 2])])
         q = self._qpos[rows, self._root_q : self._root_q + 7]
         return np.column_stack([q[:, :2] / self.config.scale, quat_to_yaw(q[:, 3:7])])
+
+    def _root(self, rows: slice | np.ndarray = ALL) -> tuple[np.ndarray, np.ndarray]:
+        """(R, 3) positions, metres, and (R, 4) orientations (w, x, y, z) of the robots' bodies."""
+        if self._planar:
+            q = self._qpos[rows, self._root_q : self._root_q + 3]
+            return np.column_stack([q[:, :2], np.zeros(len(q))]), _yaw_quat(q[:, 2])
+        q = self._qpos[rows, self._root_q : self._root_q + 7]
+        return q[:, :3], q[:, 3:7]
 
     def tactile(self, rows: slice = ALL) -> np.ndarray:
         """(R, 6) uint8 of the robots ``rows``: 1 where a touch sensor feels contact (FB, BB,
@@ -233,13 +288,13 @@ class World:
     def eye_rays(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World-frame sample rays, metres: origins (R, 2, 3) and directions (R, 2, 16, 3) of
         the robots ``rows`` (default: all N), each robot's exactly as in the whole batch."""
-        q = self._qpos[:, self._root_q : self._root_q + 7]
+        position, quat = self._root(ALL if rows is None else rows)
         eye_origins, eye_dirs = self._eye_origins, self._eye_dirs
         if rows is not None:
-            q, eye_origins, eye_dirs = q[rows], eye_origins[rows], eye_dirs[rows]
-        rot_t = quat_to_mat(q[:, 3:7]).transpose(0, 2, 1)
-        origins = eye_origins @ rot_t + q[:, None, :3]
-        directions = (eye_dirs @ rot_t).reshape(len(q), 2, self.samples, 3)
+            eye_origins, eye_dirs = eye_origins[rows], eye_dirs[rows]
+        rot_t = quat_to_mat(quat).transpose(0, 2, 1)
+        origins = eye_origins @ rot_t + position[:, None, :]
+        directions = (eye_dirs @ rot_t).reshape(len(quat), 2, self.samples, 3)
         return origins, directions
 
     def photo(self, rows: slice = ALL) -> np.ndarray:
@@ -249,12 +304,12 @@ class World:
         Exactly what ``Batch.ray`` gives for the eye rays (``eye_rays``): the arena's geometry
         decides every sample it can (``sagabot.model.sight``), and the rays of the robots with
         a sample too close to call are cast."""
-        q = self._qpos[rows, self._root_q : self._root_q + 7]
-        rot = _rotation(q[:, 3:7])
+        position, quat = self._root(rows)
+        rot = _rotation(quat)
         eo = [axis[:, rows] for axis in self._eye_origin_axes]
         ed = [axis[:, :, rows] for axis in self._eye_dir_axes]
         origins = tuple(
-            r[0] * eo[0] + r[1] * eo[1] + r[2] * eo[2] + q[:, i] for i, r in enumerate(rot)
+            r[0] * eo[0] + r[1] * eo[1] + r[2] * eo[2] + position[:, i] for i, r in enumerate(rot)
         )
         directions = tuple(r[0] * ed[0] + r[1] * ed[1] + r[2] * ed[2] for r in rot)
         white, unsure = self.sight.see(origins, directions, rows)

@@ -234,7 +234,7 @@ def _model(args: argparse.Namespace) -> int:
     from sagabot.model.mjcf import build_mjcf
     from sagabot.model.params import WorldParams
 
-    path = write_text(args.out, build_mjcf(WorldParams(**_given(args, "scale"))))
+    path = write_text(args.out, build_mjcf(WorldParams(**_given(args, "scale", "drive"))))
     print(f"model written to {path}; view it with: python -m mujoco.viewer --mjcf {path}")
     return 0
 
@@ -243,10 +243,18 @@ def _bench_world(args: argparse.Namespace) -> int:
     from sagabot.evolution.bench import bench_world
 
     print(
-        "robot control timesteps per second: medians, physics-only and full-sensing rounds "
-        "interleaved"
+        "robot control timesteps per second: medians, physics-only and full-sensing rounds of "
+        "every drive (each with its own physics) interleaved"
     )
-    bench_world(**_given(args, "sizes", "rounds", "round_steps"), report=print)
+    results = bench_world(**_given(args, "sizes", "rounds", "round_steps"), report=print)
+    by = {(r.drive, r.n): r for r in results}
+    for n in sorted({r.n for r in results}):
+        if ("wheels", n) in by and ("planar", n) in by:
+            wheels, planar = by["wheels", n], by["planar", n]
+            print(
+                f"N={n}: planar / wheels throughput: physics {planar.physics / wheels.physics:.2f}"
+                f", full sensing {planar.sensing / wheels.sensing:.2f}"
+            )
     return 0
 
 
@@ -300,21 +308,32 @@ def _bench_crossover(args: argparse.Namespace) -> int:
 def _bench_evaluation(args: argparse.Namespace) -> int:
     from sagabot.evolution.bench import bench_evaluation
 
-    result = bench_evaluation(**_given(args, "rounds"))
-    print(f"one generation, {result.robots} robots x 100 timesteps (medians, interleaved):")
-    print(
-        f"  physics only   {result.physics_seconds:6.2f} s  (the evaluation's own motor "
-        "commands replayed: the same physics)"
-    )
-    print(f"  evaluation     {result.evaluation_seconds:6.2f} s  (sensing, networks, scores)")
-    print(
-        f"  pipelined      {result.pipelined_seconds:6.2f} s  (the same in "
-        f"{result.pipelined_groups} groups, one stepping while the next senses and acts)"
-    )
-    print(f"  random motors  {result.random_seconds:6.2f} s  (physics only, random commands)")
-    print(f"  evaluation throughput / physics-only throughput = {result.ratio:.2f}")
-    print(f"  pipelined throughput / physics-only throughput = {result.pipelined_ratio:.2f}")
-    print(f"  evaluation throughput / random-motor physics throughput = {result.random_ratio:.2f}")
+    results = bench_evaluation(**_given(args, "rounds"))
+    robots = next(iter(results.values())).robots
+    print(f"one generation, {robots} robots x 100 timesteps (medians, every drive interleaved):")
+    for drive, result in results.items():
+        print(f"{drive} (its own physics):")
+        print(
+            f"  physics only   {result.physics_seconds:6.2f} s  (the evaluation's own motor "
+            "commands replayed: the same physics)"
+        )
+        print(f"  evaluation     {result.evaluation_seconds:6.2f} s  (sensing, networks, scores)")
+        print(
+            f"  pipelined      {result.pipelined_seconds:6.2f} s  (the same in "
+            f"{result.pipelined_groups} groups, one stepping while the next senses and acts)"
+        )
+        print(f"  random motors  {result.random_seconds:6.2f} s  (physics only, random commands)")
+        print(f"  evaluation throughput / physics-only throughput = {result.ratio:.2f}")
+        print(f"  pipelined throughput / physics-only throughput = {result.pipelined_ratio:.2f}")
+        print(
+            f"  evaluation throughput / random-motor physics throughput = {result.random_ratio:.2f}"
+        )
+    if {"wheels", "planar"} <= set(results):
+        wheels, planar = results["wheels"], results["planar"]
+        print(
+            f"planar / wheels: physics {planar.physics_seconds / wheels.physics_seconds:.2f}, "
+            f"evaluation {planar.evaluation_seconds / wheels.evaluation_seconds:.2f}"
+        )
     return 0
 
 
@@ -582,6 +601,7 @@ def _positive_int(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from sagabot.evolution.ablations import ABLATIONS
+    from sagabot.model.params import DRIVES
 
     parser = argparse.ArgumentParser(
         prog="sagabot",
@@ -804,6 +824,9 @@ def build_parser() -> argparse.ArgumentParser:
     model = commands.add_parser("model", help="export the robot and arena as a standalone MJCF")
     model.add_argument("--out", required=True, help="the .xml file to write")
     model.add_argument("--scale", type=_positive_float, help="metres per unit (default 0.01)")
+    model.add_argument(
+        "--drive", choices=DRIVES, help="wheels on the floor, or planar joints (default wheels)"
+    )
     model.set_defaults(run=_model)
 
     bench = commands.add_parser("bench", help="benchmarks")

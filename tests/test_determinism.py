@@ -1,12 +1,20 @@
-"""Same seed, same trajectories: whatever the thread count, whatever the batch."""
+"""Same seed, same trajectories: whatever the thread count, whatever the batch, on either
+drive."""
 
 import numpy as np
+import pytest
 
 from sagabot.hal.sim import SimBackend
+from sagabot.model.params import DRIVES, WorldParams
 
 
-def trajectories(n, nthread, seeds, poses, heights, motors, eyes=None):
-    with SimBackend(n, nthread=nthread) as robots:
+@pytest.fixture(params=DRIVES)
+def drive(request):
+    return request.param
+
+
+def trajectories(n, nthread, seeds, poses, heights, motors, eyes=None, drive="wheels"):
+    with SimBackend(n, nthread=nthread, config=WorldParams(drive=drive)) as robots:
         robots.set_eyes(*(eyes if eyes is not None else (np.full(n, 0.5), np.full(n, 0.8))))
         robots.reset(poses, wall_heights=heights, seeds=seeds)
         out = []
@@ -27,17 +35,17 @@ def scenario(n, seed=5, steps=40):
     return rng.integers(0, 2**32, n), poses, rng.uniform(5, 40, n), motors
 
 
-def test_identical_for_any_thread_count():
+def test_identical_for_any_thread_count(drive):
     seeds, poses, heights, motors = scenario(64)
-    one = trajectories(64, 1, seeds, poses, heights, motors)
-    two = trajectories(64, 2, seeds, poses, heights, motors)
+    one = trajectories(64, 1, seeds, poses, heights, motors, drive=drive)
+    two = trajectories(64, 2, seeds, poses, heights, motors, drive=drive)
     np.testing.assert_array_equal(one, two)
 
 
-def test_robots_stepped_in_parts_move_as_they_do_stepped_together():
+def test_robots_stepped_in_parts_move_as_they_do_stepped_together(drive):
     seeds, poses, heights, motors = scenario(64)
-    together = trajectories(64, 2, seeds, poses, heights, motors)
-    with SimBackend(64, nthread=2) as robots:
+    together = trajectories(64, 2, seeds, poses, heights, motors, drive=drive)
+    with SimBackend(64, nthread=2, config=WorldParams(drive=drive)) as robots:
         robots.set_eyes(np.full(64, 0.5), np.full(64, 0.8))
         robots.reset(poses, wall_heights=heights, seeds=seeds)
         parts = [(robots.part(a, b), slice(a, b)) for a, b in ((0, 20), (20, 21), (21, 64))]
@@ -51,15 +59,16 @@ def test_robots_stepped_in_parts_move_as_they_do_stepped_together():
     np.testing.assert_array_equal(np.stack(out), together)
 
 
-def test_robot_of_a_batch_moves_as_it_does_alone():
+def test_robot_of_a_batch_moves_as_it_does_alone(drive):
     seeds, poses, heights, motors = scenario(64)
     rng = np.random.default_rng(9)
     eyes = rng.uniform(0, np.pi, 64), rng.uniform(0.1, 1.5, 64)
-    batch = trajectories(64, 0, seeds, poses, heights, motors, eyes)
+    batch = trajectories(64, 0, seeds, poses, heights, motors, eyes, drive=drive)
     for k in (0, 17, 63):
         one = slice(k, k + 1)
+        own_eyes = (eyes[0][one], eyes[1][one])
         alone = trajectories(
-            1, 1, seeds[one], poses[one], heights[one], motors[:, one], (eyes[0][one], eyes[1][one])
+            1, 1, seeds[one], poses[one], heights[one], motors[:, one], own_eyes, drive=drive
         )
         np.testing.assert_array_equal(batch[:, k : k + 1], alone)
 

@@ -183,16 +183,18 @@ def test_a_controller_or_backend_that_cannot_be_split_runs_in_one_group(generati
         assert robots.part(0, 1) is None, "the camera renders the whole batch"
 
 
-def test_the_evaluation_bench_times_physics_evaluation_and_the_pipeline():
-    result = bench_evaluation(2, rounds=1, steps=3)
-    assert result.robots == 16 and result.pipelined_groups == 2
-    seconds = (
-        result.physics_seconds,
-        result.evaluation_seconds,
-        result.pipelined_seconds,
-        result.random_seconds,
-    )
-    assert min(seconds) > 0
+def test_the_evaluation_bench_times_physics_evaluation_and_the_pipeline_of_each_drive():
+    results = bench_evaluation(2, rounds=1, steps=3)
+    assert list(results) == ["wheels", "planar"]
+    for result in results.values():
+        assert result.robots == 16 and result.pipelined_groups == 2
+        seconds = (
+            result.physics_seconds,
+            result.evaluation_seconds,
+            result.pipelined_seconds,
+            result.random_seconds,
+        )
+        assert min(seconds) > 0
 
 
 def test_replaying_a_trials_motor_commands_steps_the_same_physics():

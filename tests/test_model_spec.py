@@ -117,12 +117,12 @@ def test_the_export_leaves_mujocos_own_precision_as_it_was():
 
 
 @pytest.mark.parametrize("drive", DRIVES)
-def test_every_drive_gives_the_wheel_actuators(drive):
-    model = build_model(drive=drive)
-    assert [model.actuator(i).name for i in range(model.nu)] == ["left", "right"]
+def test_every_drive_gives_the_wheel_actuators_first(drive):
+    model = build_model(WorldParams(drive=drive))
+    assert [model.actuator(i).name for i in range(2)] == ["left", "right"]
     assert model.nsensor == 6
 
 
 def test_an_unknown_drive_is_refused():
-    with pytest.raises(ValueError, match="drive must be one of wheels, got 'legs'"):
-        build_spec(drive="legs")
+    with pytest.raises(ValueError, match="drive must be one of wheels, planar, got 'legs'"):
+        build_spec(WorldParams(drive="legs"))

@@ -144,5 +144,5 @@ def test_a_run_cannot_be_shortened(tmp_path):
     from sagabot.evolution.experiment import RunError
 
     experiment = Experiment(tmp_path, _run_config(load_config(None, TINY), 15.0, 0, 2))
-    with pytest.raises(RunError, match="cannot shorten .* from 2 to 1 generations"):
+    with pytest.raises(RunError, match=r"cannot shorten .* from 2 to 1 generations"):
         experiment.lengthen(1)

@@ -13,6 +13,7 @@ the optics.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -69,7 +70,7 @@ def sampling(
     """A controller's eyes and their geometry, what they read at the centre and its E over
     every wall height (``HEIGHTS``) under the paper's 4 x 4 sampling (``curve``, where it has
     been scored already) and under 8 x 8, on the same (1, T) ``draws``."""
-    fine = WorldParams(supersample=FINE_SUPERSAMPLE)
+    fine = dataclasses.replace(task.world, supersample=FINE_SUPERSAMPLE)
     coarse_curve = curve if curve is not None else generalisation(variant, draws, task, params)
     fine_curve = generalisation(variant, draws, task, params, world=fine)
     eyes = variant.eyes

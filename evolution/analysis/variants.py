@@ -73,7 +73,7 @@ def run_variants(
     world: WorldParams | None = None,
 ) -> list[Score]:
     """Each variant's scores on its row of ``draws`` (K, T), all K x T robots as one batch (in
-    a world of ``world``'s parameters: the defaults when None)."""
+    a world of ``world``'s parameters: the task's when None)."""
     k, trials = draws.shape
     scores = _trace(variants, draws, task, params, world).score.reshape(k, trials)
     return [Score(row) for row in scores]
@@ -98,7 +98,7 @@ def _trace(
         trials=trials,
         silenced=np.stack([v.silenced for v in variants]),
     )
-    with SimBackend(k * trials, config=world) as robots:
+    with SimBackend(k * trials, config=world or task.world) as robots:
         return run_trial(robots, controller, task, draws, activity=False)
 
 
@@ -130,4 +130,5 @@ def fresh_task(config: ExperimentConfig, trials: int, wall_height: float) -> Tas
     """The task a saved controller is analysed on: ``trials`` trials of its run's length at
     ``wall_height``, scored by its run's E."""
     steps = config.trials.steps
-    return Task(TrialParams(trials=trials, steps=steps, wall_height=wall_height), config.fitness)
+    trial = TrialParams(trials=trials, steps=steps, wall_height=wall_height)
+    return Task(trial, config.fitness, config.world.params())

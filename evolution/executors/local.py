@@ -30,7 +30,7 @@ from sagabot.evolution.controller.network import NetworkParams
 from sagabot.evolution.evaluate import evaluate
 from sagabot.evolution.task import Task, TrialDraws
 from sagabot.hal.sim import SimBackend
-from sagabot.model.params import ACCEPT_RANGE
+from sagabot.model.params import ACCEPT_RANGE, WorldParams
 
 
 def _follow_parent(parent: int) -> None:
@@ -43,8 +43,8 @@ def _follow_parent(parent: int) -> None:
         os._exit(1)
 
 
-# A worker process keeps its worlds, one per batch size, from call to call.
-_WORLDS: dict[int, SimBackend] = {}
+# A worker process keeps its worlds, one per batch size and world, from call to call.
+_WORLDS: dict[tuple[int, WorldParams], SimBackend] = {}
 
 
 def evaluate_chunk(
@@ -58,11 +58,11 @@ def evaluate_chunk(
 ) -> np.ndarray:
     """A worker's part: rebuild the genotypes and evaluate them on a world of its own."""
     individuals = [Genotype.from_dict(g) for g in genotypes]
-    n = len(individuals) * draws.seeds.shape[1]
-    if n not in _WORLDS:
-        _WORLDS[n] = SimBackend(n, nthread=nthread)
+    key = (len(individuals) * draws.seeds.shape[1], task.world)
+    if key not in _WORLDS:
+        _WORLDS[key] = SimBackend(key[0], config=task.world, nthread=nthread)
     return evaluate(
-        individuals, draws, task=task, params=params, backend=_WORLDS[n], max_accept=max_accept
+        individuals, draws, task=task, params=params, backend=_WORLDS[key], max_accept=max_accept
     )
 
 
@@ -102,8 +102,9 @@ class LocalExecutor:
             raise ValueError(f"workers must be an integer >= 0 (0: one per CPU), got {workers!r}")
         self.workers = workers or os.cpu_count() or 1
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
-        # In this process too, a world is built once per batch size, not every generation.
-        self._worlds: dict[int, SimBackend] = {}
+        # In this process too, a world is built once per batch size and world, not every
+        # generation.
+        self._worlds: dict[tuple[int, WorldParams], SimBackend] = {}
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -132,10 +133,10 @@ class LocalExecutor:
         """(P, T) scores of the genotypes under their draws (the eyes' acceptance angles at
         most ``max_accept``)."""
         if self.workers == 1:
-            n = draws.seeds.size
-            if n not in self._worlds:
-                self._worlds[n] = SimBackend(n)
-            robots = self._worlds[n]
+            key = (draws.seeds.size, task.world)
+            if key not in self._worlds:
+                self._worlds[key] = SimBackend(key[0], config=task.world)
+            robots = self._worlds[key]
             return evaluate(
                 genotypes,
                 draws,

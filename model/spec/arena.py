@@ -51,7 +51,7 @@ def _add_settings(spec: mujoco.MjSpec, c: WorldParams) -> None:
     spec.compiler.autolimits = True
     option = spec.option
     option.timestep = rounded(c.physics_dt)
-    option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{c.integrator.upper()}")
+    option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{c.physics_integrator.upper()}")
     option.solver = getattr(mujoco.mjtSolver, f"mjSOL_{c.solver.upper()}")
     option.iterations = c.solver_iterations
     option.tolerance = rounded(c.solver_tolerance)

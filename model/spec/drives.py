@@ -7,8 +7,9 @@ before the whiskers are added, and adds:
 - the robot's root joint or joints, which join it to the world (the wheels' free joint is
   "root");
 - whatever parts it needs, as geoms of ``robot`` or bodies under it;
-- the two actuators "left" and "right", in that order, whose controls are each wheel's angular
-  speed in radians per second within +-``config.wheel_speed_max``.
+- the two actuators "left" and "right", first and in that order, whose controls are each
+  wheel's angular speed in radians per second within +-``config.wheel_speed_max`` (any it adds
+  after them are held at 0).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from typing import Protocol
 
 import mujoco
 
-from sagabot.model.params import WorldParams
-from sagabot.model.spec import wheels
+from sagabot.model.params import DRIVES, WorldParams
+from sagabot.model.spec import planar, wheels
 
 
 class Drive(Protocol):
@@ -27,6 +28,6 @@ class Drive(Protocol):
     def __call__(self, spec: mujoco.MjSpec, robot: mujoco.MjsBody, config: WorldParams) -> None: ...
 
 
-#: The drive the robot has unless told otherwise.
-DEFAULT_DRIVE = "wheels"
-DRIVES: dict[str, Drive] = {"wheels": wheels.build}
+#: Each of ``model.params.DRIVES`` (``WorldParams.drive``) by name.
+BUILDERS: dict[str, Drive] = {"wheels": wheels.build, "planar": planar.build}
+assert tuple(BUILDERS) == DRIVES
