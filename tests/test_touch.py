@@ -44,7 +44,8 @@ def test_driving_forward_into_the_wall_sets_front_bumper_and_front_whiskers(wall
 
 
 def test_whiskers_fire_before_the_bumper(drive):
-    log = drive_log(drive, (10.0, 0.0, 0.0), (1.0, 1.0), 20)
+    # At a third of top speed, 0.3 units a timestep: the whiskers reach 0.47 beyond the bumper.
+    log = drive_log(drive, (10.0, 0.0, 0.0), (0.33, 0.33), 40)
     bumper, right, left = first_on(log, FB), first_on(log, FRW), first_on(log, FLW)
     assert None not in (bumper, right, left)
     assert right < bumper and left < bumper
