@@ -1,11 +1,14 @@
 """The planar drive's fitted constants (``model/spec/planar.py``, ``PLANAR_*``): found by
 coordinate descent so that the planar robot follows the wheeled robot's 1 ms reference
-(``sagabot.evolution.fidelity.REFERENCE``) under the same open-loop commands, away from the
-wall and without noise. The measure is the mean over robots and timesteps of the distance
-between the two robots' centres plus the body's radius times their heading difference (how far
-the rim is off), arena units; today's wheeled default is measured beside it.
+(``sagabot.evolution.fidelity.REFERENCE``) under the same open-loop commands, without noise,
+from starts within 3 of the centre (``--near-wall``: anywhere within 16, so that some meet the
+wall); a setting whose physics becomes unstable is refused. The measure is the mean over robots
+and timesteps of the distance between the two robots' centres plus the body's radius times
+their heading difference (how far the rim is off), arena units; today's wheeled default is
+measured beside it.
 
-    .venv/bin/python -m tests.planar_fit [--robots 48] [--steps 30] [--rounds 4] [--substeps N]
+    .venv/bin/python -m tests.planar_fit --substeps 10 [--robots 96] [--steps 30] [--rounds 4]
+    .venv/bin/python -m tests.planar_fit --near-wall
 
 It prints the constants it found; they are written into planar.py by hand.
 """
@@ -13,13 +16,14 @@ It prints the constants it found; they are written into planar.py by hand.
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
 from sagabot.evolution.fidelity import REFERENCE
 from sagabot.model.params import ROBOT_RADIUS, WorldParams
 from sagabot.model.spec import planar
-from sagabot.model.world import World
+from sagabot.model.world import World, WorldDiverged
 
 #: The constants fitted, and the first step of each in the search.
 FITTED = {
@@ -34,14 +38,17 @@ FITTED = {
 QUIET = {"motor_noise": 0.0, "motion_noise": 0.0}
 
 
-def commands(robots: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Start poses near the centre and (steps, robots, 2) commands held for 3 timesteps."""
+def commands(
+    robots: int, steps: int, seed: int, reach: float = 3.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start poses within ``reach`` of the centre and (steps, robots, 2) commands held for 3
+    timesteps."""
     rng = np.random.default_rng(seed)
     held = np.repeat(rng.uniform(-1, 1, (-(-steps // 3), robots, 2)), 3, axis=0)[:steps]
-    starts = np.column_stack(
-        [rng.uniform(-3, 3, robots), rng.uniform(-3, 3, robots), rng.uniform(-np.pi, np.pi, robots)]
-    )
-    return starts, held
+    radius = np.sqrt(rng.uniform(0, reach**2, robots))
+    angle = rng.uniform(-np.pi, np.pi, robots)
+    heading = rng.uniform(-np.pi, np.pi, robots)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), heading]), held
 
 
 def trajectories(config: WorldParams, starts: np.ndarray, held: np.ndarray) -> np.ndarray:
@@ -63,9 +70,14 @@ def error(poses: np.ndarray, reference: np.ndarray) -> float:
 
 
 def fit(
-    robots: int, steps: int, rounds: int, substeps: int | None = None, seed: int = 1993
+    robots: int,
+    steps: int,
+    rounds: int,
+    substeps: int | None = None,
+    reach: float = 3.0,
+    seed: int = 1993,
 ) -> dict[str, float]:
-    starts, held = commands(robots, steps, seed)
+    starts, held = commands(robots, steps, seed, reach)
     reference = trajectories(WorldParams(**REFERENCE, **QUIET), starts, held)
     default = error(trajectories(WorldParams(**QUIET), starts, held), reference)
     world = WorldParams(drive="planar", substeps=substeps, **QUIET)
@@ -73,7 +85,10 @@ def fit(
     def measure(values: dict[str, float]) -> float:
         for name, value in values.items():
             setattr(planar, name, value)
-        return error(trajectories(world, starts, held), reference)
+        try:
+            return error(trajectories(world, starts, held), reference)
+        except WorldDiverged:
+            return math.inf
 
     values = {name: getattr(planar, name) for name in FITTED}
     best = measure(values)
@@ -92,7 +107,7 @@ def fit(
         print(f"round {round_ + 1}: {best:.4f}  {values}")
         steps_of = {k: v / 2 for k, v in steps_of.items()}
     measure(values)
-    held_out = commands(robots, steps, seed + 1)
+    held_out = commands(robots, steps, seed + 1, reach)
     reference = trajectories(WorldParams(**REFERENCE, **QUIET), *held_out)
     wheels = error(trajectories(WorldParams(**QUIET), *held_out), reference)
     flat = error(trajectories(world, *held_out), reference)
@@ -102,12 +117,14 @@ def fit(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robots", type=int, default=48)
+    parser.add_argument("--robots", type=int, default=96)
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=4)
     parser.add_argument("--substeps", type=int, help="the planar drive's (default: its own)")
+    parser.add_argument("--near-wall", action="store_true", help="starts within 16, not 3")
     args = parser.parse_args()
-    values = fit(args.robots, args.steps, args.rounds, args.substeps)
+    reach = 16.0 if args.near_wall else 3.0
+    values = fit(args.robots, args.steps, args.rounds, args.substeps, reach)
     for name, value in values.items():
         print(f"{name} = {value:.6g}")
 

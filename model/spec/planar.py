@@ -13,8 +13,10 @@ The motors' inertia moves with the body: where the wheeled robot's wheels slip a
 the wall, the planar body brings that inertia into the wall, and at its 20 ms steps sinks in up
 to 0.2 units at top speed (the wheels: under 0.01) before it comes to rest against it.
 
-Those last constants (the ``PLANAR_*`` below) are fitted to the wheeled robot's 1 ms reference
-(``python -m tests.planar_fit``, docs/results/benchmarks.md); the rest are the wheels'. Walls,
+Those last constants (the ``PLANAR_*`` below) are fitted to the wheeled robot's 1 ms reference,
+open loop away from the wall at 10 substeps (``python -m tests.planar_fit --substeps 10``), and
+kept because the closed-loop fidelity bench finds them closer than every other set tried
+(docs/results/benchmarks.md); the rest are the wheels'. Walls,
 touch, eyes and noise are the body's and the world's, unchanged.
 """
 
@@ -31,14 +33,14 @@ from sagabot.model.spec.wheels import WHEEL_ARMATURE, WHEEL_KV, WHEEL_TORQUE_MAX
 ROOT_JOINTS = ("root_x", "root_y", "root_yaw")
 #: Armature of the slides and of the hinge as multiples of what the two wheel motors reflect
 #: (2 WHEEL_ARMATURE / r^2 along the rolling direction, times (wheel_base / 2)^2 about z).
-PLANAR_LINEAR_INERTIA = 1.0875
-PLANAR_YAW_INERTIA = 1.125
+PLANAR_LINEAR_INERTIA = 1.0625
+PLANAR_YAW_INERTIA = 1.1
 #: Damping of the slides, newton seconds per metre, and of the hinge, newton metre seconds per
 #: radian, at the reference scale: the wheels' rolling and turning losses.
-PLANAR_LINEAR_DAMPING = 0.15
-PLANAR_YAW_DAMPING = 0.00026875
+PLANAR_LINEAR_DAMPING = 0.075
+PLANAR_YAW_DAMPING = 0.0002625
 #: The grip servo's gain as a multiple of the drive servo's.
-PLANAR_GRIP = 48.5
+PLANAR_GRIP = 4.5
 #: The wheels' rolling radius as a share of their radius: a wheel sinks a little into the soft
 #: floor contact and rolls on a slightly smaller circle.
 PLANAR_ROLLING_RADIUS = 0.9955
