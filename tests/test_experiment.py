@@ -187,6 +187,27 @@ def test_a_run_from_before_a_key_was_added_resumes_with_its_default(tmp_path):
     assert experiment.generation == 2
 
 
+def test_a_run_from_before_the_world_table_resumes_on_wheels(tmp_path):
+    """A checkpoint and config.toml written before ``[world]`` existed: the run reads back on
+    the wheels it ran on, and resumes as a run that had the table does."""
+    whole = tmp_path / "whole"
+    Experiment(whole, small_config(), report=lambda line: None).run(2)
+    old = tmp_path / "old"
+    Experiment(old, small_config(), report=lambda line: None).run(1)
+    checkpoint = old / "checkpoint.json"
+    data = json.loads(checkpoint.read_text())
+    del data["config"]["world"]
+    text = json.dumps(data["config"], sort_keys=True)
+    data["config_hash"] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    checkpoint.write_text(json.dumps(data))
+    toml = old / "config.toml"
+    toml.write_text(toml.read_text().split("[world]")[0])
+    experiment = Experiment(old, report=lambda line: None)
+    assert experiment.config.world.drive == "wheels" and experiment.config == small_config()
+    experiment.run(1)
+    assert (old / "generations.csv").read_bytes() == (whole / "generations.csv").read_bytes()
+
+
 def run_files(directory):
     names = ["generations.csv", "best.json"] + [
         str(p.relative_to(directory)) for p in sorted(directory.glob("populations/p*/g*.json"))
