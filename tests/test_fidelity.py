@@ -2,6 +2,7 @@
 reference and picks the cheapest that is no further from it than the default."""
 
 import dataclasses
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -136,10 +137,16 @@ def test_finer_substeps_come_closer_to_the_reference():
     assert table[-1].startswith("cheapest that holds: ")
 
 
-def test_a_setting_whose_physics_blows_up_is_reported_not_raised():
+def test_a_setting_whose_physics_blows_up_is_reported_not_raised(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working dir
     candidates = {"default": {}, "unstable": {"substeps": 1, "disabled": ("refsafe",)}}
+    evolved = Path(__file__).resolve().parents[1] / "examples" / "evolved"
     cost, results = bench_fidelity(
-        candidates, starts=4, rounds=1, reference_settings={"substeps": 20}
+        candidates,
+        starts=4,
+        rounds=1,
+        reference_settings={"substeps": 20},
+        evolved_path=evolved,
     )
     assert not results[0].failed
     assert "unstable" in results[1].failed
