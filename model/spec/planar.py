@@ -14,7 +14,7 @@ the wall, the planar body brings that inertia into the wall, and at its 20 ms st
 to 0.2 units at top speed (the wheels: under 0.01) before it comes to rest against it.
 
 Those last constants (the ``PLANAR_*`` below) are fitted to the wheeled robot's 1 ms reference,
-open loop away from the wall at 10 substeps (``python -m tests.planar_fit --substeps 10``), and
+open loop away from the wall at 10 substeps (``tests/planar_fit.py``'s coordinate descent), and
 kept because the closed-loop fidelity bench finds them closer than every other set tried
 (docs/results/benchmarks.md); the rest are the wheels'. Walls,
 touch, eyes and noise are the body's and the world's, unchanged.
