@@ -177,8 +177,9 @@ class World:
         # The planar robot touches nothing but the wall: a robot that cannot reach it within a
         # control timestep skips collision detection, which finds nothing there anyway.
         self._flags = self.batch.expand("opt.disableflags") if self._planar else None
-        self._free_radius = (ARENA_RADIUS - _reach(m, self._robot) / c.scale) * c.scale
-        self._free_radius -= _FREE_MARGIN * c.top_speed * c.control_dt * c.scale
+        self._base_flags = int(m.opt.disableflags)
+        margin = _FREE_MARGIN * c.top_speed * c.control_dt
+        self._free_radius = (ARENA_RADIUS - margin) * c.scale - _reach(m, self._robot)
         self.wall_heights = np.full(n, WALL_HEIGHT)
         self.set_eyes(np.full(n, DEFAULT_MOUNT), np.full(n, DEFAULT_ACCEPT))
         self.keys = noise.robot_keys(0, n)
@@ -249,7 +250,7 @@ class World:
         if self._flags is not None:
             q = self._qpos[rows, self._root_q : self._root_q + 2]
             free = np.hypot(q[:, 0], q[:, 1]) < self._free_radius
-            base = int(self.model.opt.disableflags)
+            base = self._base_flags
             self._flags[rows] = np.where(free, base | _NO_CONTACT, base)
         with self._calls:
             self.batch.step(ids, nstep=c.physics_substeps)

@@ -67,18 +67,14 @@ def build(spec: mujoco.MjSpec, robot: mujoco.MjsBody, config: WorldParams) -> No
     motor = 2 * similar(WHEEL_ARMATURE, config, 2) / r**2
     track = config.wheel_base * PLANAR_TRACK
     yaw_arm = motor * (track * s / 2) ** 2
-    joints = (
-        ("root_x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0], motor * PLANAR_LINEAR_INERTIA),
-        ("root_y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0], motor * PLANAR_LINEAR_INERTIA),
-        ("root_yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1], yaw_arm * PLANAR_YAW_INERTIA),
-    )
-    for (name, kind, axis, armature), damping in zip(
-        joints,
-        (
-            similar(PLANAR_LINEAR_DAMPING, config, 0),
-            similar(PLANAR_LINEAR_DAMPING, config, 0),
-            similar(PLANAR_YAW_DAMPING, config, 2),
-        ),
+    slide, hinge = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
+    linear = (motor * PLANAR_LINEAR_INERTIA, similar(PLANAR_LINEAR_DAMPING, config, 0))
+    yaw = (yaw_arm * PLANAR_YAW_INERTIA, similar(PLANAR_YAW_DAMPING, config, 2))
+    for name, kind, axis, (armature, damping) in zip(
+        ROOT_JOINTS,
+        (slide, slide, hinge),
+        ([1, 0, 0], [0, 1, 0], [0, 0, 1]),
+        (linear, linear, yaw),
         strict=True,
     ):
         robot.add_joint(
