@@ -163,7 +163,8 @@ def _reproduction_sections(directory: Path) -> list[str]:
             )
     summary = results["summary"]
     counts = []
-    experiments = {k: v for k, v in summary.items() if isinstance(v, dict) and k != "ablations"}
+    # The experiments' counts, beside the oracle's figures, the ablations and the C2 search.
+    experiments = {k: v for k, v in summary.items() if isinstance(v, dict) and "populations" in v}
     for name, s in {**experiments, **summary.get("ablations", {})}.items():
         n = s["populations"]
         near, holds = f"{s['near_optimal']} of {n}", f"{s['holds_from_5']} of {n}"

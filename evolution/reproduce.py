@@ -260,8 +260,8 @@ def reproduce(
     steps, fitness = base.trials.steps, base.fitness
     best = best_attainable_scores(oracle_trials, steps=steps, seed=SCORE_SEED, fitness=fitness)
     oracle = float(np.median(best))
-    summary = summarise(scored, oracle)
     settings = {name: a.settings() for name, a in _ablations(ablations).items()}
+    summary = summarise(scored, oracle, settings)
     results = {"summary": summary, "runs": scored, "trials": trials, "ablations": settings}
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     write_text(out / "results.md", markdown(summary, scored, trials, settings))

@@ -119,8 +119,13 @@ def _spread(values: list[float]) -> dict[str, float]:
     }
 
 
-def summarise(scored: dict[str, list[dict[str, object]]], oracle: float) -> dict[str, object]:
-    """The paper's claims, counted over the populations."""
+def summarise(
+    scored: dict[str, list[dict[str, object]]],
+    oracle: float,
+    settings: dict[str, dict[str, object]] | None = None,
+) -> dict[str, object]:
+    """The paper's claims, counted over the populations; ``settings`` (each ablation's, as
+    results.json keeps them) tell which ablations the search for a C2 takes in."""
     threshold = NEAR_OPTIMAL * oracle
     summary: dict[str, object] = {"oracle_median": oracle, "near_optimal_threshold": threshold}
     for name, runs in scored.items():
@@ -132,7 +137,52 @@ def summarise(scored: dict[str, list[dict[str, object]]], oracle: float) -> dict
         for name, runs in scored.items()
         if name.startswith(f"{ABLATIONS_DIR}/")
     }
+    summary["c2_search"] = c2_search(scored, threshold, settings or {})
     return summary
+
+
+def c2_search(
+    scored: dict[str, list[dict[str, object]]],
+    threshold: float,
+    settings: dict[str, dict[str, object]],
+) -> dict[str, object]:
+    """The paper's C2 searched for: the bests evolved at height 15 alone (the fixed experiment
+    and each ablation of it) that are near-optimal at 15 (``threshold``) and hold down to 5;
+    how many were tried, in which sets, and the near-optimal ones that hold lowest."""
+    fixed = [
+        name
+        for name in scored
+        if name == "fixed"
+        or (
+            name.startswith(f"{ABLATIONS_DIR}/")
+            and name.split("/", 1)[1] in settings
+            and Ablation.from_settings(settings[name.split("/", 1)[1]]).experiment == "fixed"
+        )
+    ]
+    found, near = [], []
+    for name in fixed:
+        for r in scored[name]:
+            if r["mean"] < threshold:
+                continue
+            lowest = held_down_to(r["generalisation"], threshold)
+            label = f"{name}/{Path(str(r['run'])).name}"
+            near.append({"run": label, "mean": r["mean"], "holds_down_to": lowest})
+            if _holds(lowest, WALL_HEIGHT_RANGE[0]):
+                found.append(label)
+    near.sort(key=lambda r: (r["holds_down_to"] is None, r["holds_down_to"] or 0.0))
+    tried = sum(len(scored[name]) for name in fixed)
+    return {
+        "sets": {name: len(scored[name]) for name in fixed},
+        "tried": tried,
+        "near_optimal": len(near),
+        "found": found,
+        "found_ci95": share_interval(len(found), tried),
+        "nearest": near[:NEAREST],
+    }
+
+
+#: The near-optimal bests the C2 search lists, those that hold lowest first.
+NEAREST = 5
 
 
 def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object]:
@@ -325,6 +375,33 @@ def _claims(summary: dict[str, object]) -> list[str]:
     return lines
 
 
+def _c2_lines(summary: dict[str, object]) -> list[str]:
+    """The search for a C2, said from its counts: what was found, or what finding none bounds."""
+    search = summary.get("c2_search")
+    if not search or not search["tried"]:
+        return []
+    sets = ", ".join(f"{name} {n}" for name, n in search["sets"].items())
+    low, high = search["found_ci95"]
+    head = (
+        f"- A C2 searched for: a best evolved at 15 alone that is near-optimal at 15 and holds "
+        f"down to 5. Tried: {search['tried']} bests ({sets}), {search['near_optimal']} of them "
+        "near-optimal."
+    )
+    if search["found"]:
+        body = (
+            f" Found {len(search['found'])} ({low:.0%} to {high:.0%} of such runs): "
+            f"{', '.join(search['found'])}."
+        )
+    else:
+        body = (
+            f" None found: 0 of {search['tried']} puts the share of such runs that give a C2 "
+            f"at {high:.0%} or less (Wilson's 95% upper bound); a rarer C2 is not ruled out."
+        )
+    nearest = "; ".join(f"{r['run']} {_height(r['holds_down_to'])}" for r in search["nearest"])
+    tail = f" The near-optimal ones that hold lowest (holds down to): {nearest}." if nearest else ""
+    return [head + body + tail]
+
+
 def _height(h: float | None) -> str:
     """A height, or "none"."""
     return "none" if h is None else f"{h:g}"
@@ -489,6 +566,7 @@ def markdown(
     ]
     lines += _sampling_table(scored)
     lines += ["", "The paper's generalisation claims:", "", *_claims(summary)]
+    lines += _c2_lines(summary)
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]
     if summary["ablations"]:
         lines += [

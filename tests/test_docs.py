@@ -112,7 +112,7 @@ def test_the_reproduction_table_is_what_its_numbers_give():
     from sagabot.evolution.results import CURVES_FIGURE, markdown, summarise
 
     data = json.loads((DOCS / "reproduce" / "results.json").read_text())
-    summary = summarise(data["runs"], data["summary"]["oracle_median"])
+    summary = summarise(data["runs"], data["summary"]["oracle_median"], data["ablations"])
     assert json.loads(json.dumps(summary)) == data["summary"]
     for runs in data["runs"].values():
         for run in runs:

@@ -151,3 +151,47 @@ def test_an_ablation_is_tested_against_its_own_experiment():
     assert (
         "A difference the tests support: fitness 50 by generation 60 8 of 8 against 0 of 8" in text
     )
+
+
+def test_the_search_for_a_c2_counts_every_best_evolved_at_15_alone():
+    """A C2: evolved at 15 (the fixed experiment or an ablation of it), near-optimal at 15 and
+    holding down to 5. A varying-height best that would qualify is not one; finding none says
+    what the runs tried bound."""
+    from sagabot.evolution.ablations import Ablation
+
+    def low_at_5(name, mean):
+        run = scored_run(name, mean, 30)
+        run["generalisation"][0] = {"wall_height": 5.0, "worst": 0.0, "mean": 5.0}
+        return run
+
+    narrow = Ablation("fixed", {"genotype.max_accept_degrees": 60.0}, "experiment")
+    wide = Ablation("varying", {"genotype.max_accept_degrees": 60.0}, "experiment")
+    settings = {"narrow": narrow.settings(), "wide": wide.settings()}
+    scored = {
+        "fixed": [low_at_5(f"p{k}", 70.0) for k in range(8)],
+        "varying": [scored_run(f"p{k}", 70.0, 30) for k in range(8)],
+        "ablations/narrow": [low_at_5(f"p{k}", 70.0) for k in range(7)]
+        + [scored_run("p7", 40.0, 30)],  # holds from 5, but not near-optimal (64 is)
+        "ablations/wide": [scored_run(f"p{k}", 70.0, 30) for k in range(8)],
+    }
+    search = summarise(scored, 80.0, settings)["c2_search"]
+    assert search["sets"] == {"fixed": 8, "ablations/narrow": 8}
+    assert (search["tried"], search["near_optimal"], search["found"]) == (16, 15, [])
+    assert search["found_ci95"][1] == pytest.approx(share_interval(0, 16)[1])
+    assert [r["holds_down_to"] for r in search["nearest"]] == [10.0] * 5
+    text = markdown(summarise(scored, 80.0, settings), scored, 32, settings)
+    assert "Tried: 16 bests (fixed 8, ablations/narrow 8), 15 of them near-optimal." in text
+    assert "None found: 0 of 16 puts the share of such runs that give a C2 at 19% or less" in text
+
+    scored["ablations/narrow"][7] = scored_run("p7", 70.0, 30)
+    search = summarise(scored, 80.0, settings)["c2_search"]
+    assert search["found"] == ["ablations/narrow/p7"]
+    assert search["nearest"][0] == {
+        "run": "ablations/narrow/p7",
+        "mean": 70.0,
+        "holds_down_to": 5.0,
+    }
+    text = markdown(summarise(scored, 80.0, settings), scored, 32, settings)
+    assert "Found 1 (1% to 28% of such runs): ablations/narrow/p7." in text
+    # Without the ablations' settings only the fixed experiment is searched.
+    assert summarise(scored, 80.0)["c2_search"]["sets"] == {"fixed": 8}

@@ -79,7 +79,7 @@ def results() -> None:
     for runs in data["runs"].values():
         for run in runs:
             run["holds_down_to"] = holds_down_to(run["generalisation"])
-    data["summary"] = summarise(data["runs"], data["summary"]["oracle_median"])
+    data["summary"] = summarise(data["runs"], data["summary"]["oracle_median"], data["ablations"])
     write_text(RESULTS / "results.json", json.dumps(data, indent=1) + "\n")
     text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
     write_text(RESULTS / "results.md", text)
