@@ -17,7 +17,7 @@ from sagabot.evolution.ablations import Ablation
 from sagabot.evolution.analysis.generalisation import HOLD_FROM, HOLD_SHARE, holds_down_to
 from sagabot.evolution.analysis.sampling import wall_extent
 from sagabot.evolution.figures import plot_generalisation_by_experiment, plot_sampling_geometry
-from sagabot.evolution.significance import fisher_exact, rank_sum
+from sagabot.evolution.significance import fisher_exact, mcnemar_exact, rank_sum
 from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: Where the ablations' runs live within a reproduction, as ``ablations/NAME``.
@@ -194,7 +194,7 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
     lowest = [held_down_to(r["generalisation"], threshold) for r in runs]
     held = sum(_holds(h, WALL_HEIGHT_RANGE[0]) for h in lowest)
     held_from = sum(_holds(h, HOLD_FROM) for h in lowest)
-    return {
+    counts = {
         "populations": n,
         "generations": max((r.get("generations", 0) for r in runs), default=0),
         "near_optimal": near,
@@ -215,6 +215,27 @@ def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object
         "best_trial": _spread([r["best_trial"] for r in runs]),
         "tactile_change": _spread([r["tactile_change"] for r in runs]),
     }
+    if runs and all("sampling" in r for r in runs):
+        counts["fine"] = _fine_counts(runs, lowest, threshold)
+    return counts
+
+
+def _fine_counts(
+    runs: list[dict[str, object]], lowest: list[float | None], threshold: float
+) -> dict[str, object]:
+    """The same bests scored under 8 x 8 samples: how many hold from 5 and from 7.5, and
+    McNemar's exact test of each change from the paper's 4 x 4 (the same controllers)."""
+    fine = [held_down_to(r["sampling"]["fine_curve"], threshold) for r in runs]
+    counts: dict[str, object] = {"holds_down_to": fine}
+    for key, height in (("holds_from_5", WALL_HEIGHT_RANGE[0]), ("holds_from_7_5", HOLD_FROM)):
+        coarse = [_holds(h, height) for h in lowest]
+        finer = [_holds(h, height) for h in fine]
+        gained = sum(f and not c for c, f in zip(coarse, finer, strict=True))
+        lost = sum(c and not f for c, f in zip(coarse, finer, strict=True))
+        counts[key] = sum(finer)
+        counts[f"{key}_change"] = {"gained": gained, "lost": lost}
+        counts[f"{key}_p"] = mcnemar_exact(gained, lost)
+    return counts
 
 
 def _range(spread: dict[str, float], fmt: str = ".1f") -> str:
@@ -341,6 +362,41 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
+
+
+def _fine_lines(summary: dict[str, object]) -> list[str]:
+    """Per experiment and ablation, how many bests hold under 8 x 8 against 4 x 4, tested."""
+    sets = {name: summary[name] for name in ("fixed", "varying") if name in summary}
+    sets.update(summary["ablations"])
+    lines = []
+    for name, s in sets.items():
+        fine = s.get("fine")
+        if fine is None:
+            continue
+        said = []
+        for key, height in (("holds_from_5", "5"), ("holds_from_7_5", f"{HOLD_FROM:g}")):
+            change = fine[f"{key}_change"]
+            said.append(
+                f"{fine[key]} of {s['populations']} hold from {height} (4 x 4: {s[key]}; "
+                f"{change['gained']} gained, {change['lost']} lost, McNemar's exact "
+                f"p = {fine[f'{key}_p']:.3f})"
+            )
+        told = any(fine[f"{key}_p"] < SIGNIFICANCE for key in ("holds_from_5", "holds_from_7_5"))
+        reading = (
+            "a change the test supports"
+            if told
+            else f"no change the test can tell at p < {SIGNIFICANCE:g}"
+        )
+        lines.append(f"- {name}: " + "; ".join(said) + f": {reading}.")
+    if not lines:
+        return []
+    return [
+        "",
+        "The same bests scored under 8 x 8 samples an eye (the scoring only), against the "
+        "paper's 4 x 4 (McNemar's exact test, two-sided, on the bests that changed):",
+        "",
+        *lines,
+    ]
 
 
 #: Falls below 15 (C1): holds down to no height of this or lower.
@@ -565,6 +621,7 @@ def markdown(
         "where it holds down to.*",
     ]
     lines += _sampling_table(scored)
+    lines += _fine_lines(summary)
     lines += ["", "The paper's generalisation claims:", "", *_claims(summary)]
     lines += _c2_lines(summary)
     lines += ["", "Where ours differs from the paper:", "", *_differences(summary)]

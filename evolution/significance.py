@@ -1,6 +1,7 @@
 """Tests of a difference between two groups of populations, exact where the groups are small:
-Fisher's exact test for two shares, and the Wilcoxon-Mann-Whitney rank-sum test for two samples
-of a measure (each population's one number), both two-sided."""
+Fisher's exact test for two shares, the Wilcoxon-Mann-Whitney rank-sum test for two samples
+of a measure (each population's one number), and McNemar's exact test for two shares of the same
+populations measured two ways; all two-sided."""
 
 from __future__ import annotations
 
@@ -27,6 +28,17 @@ def fisher_exact(k1: int, n1: int, k2: int, n2: int) -> float:
     seen = probability(k1)
     p = sum(q for q in map(probability, range(low, high + 1)) if q <= seen * (1 + 1e-9))
     return min(1.0, p)
+
+
+def mcnemar_exact(gained: int, lost: int) -> float:
+    """Two-sided p of McNemar's exact test on paired yes/no outcomes, from the discordant pairs
+    alone: ``gained`` pairs no under the first measure and yes under the second, ``lost`` the
+    other way; the binomial test that either way is as likely."""
+    if gained < 0 or lost < 0:
+        raise ValueError(f"need counts of at least 0, got {gained} and {lost}")
+    n = gained + lost
+    tail = sum(math.comb(n, k) for k in range(min(gained, lost) + 1)) / 2**n
+    return min(1.0, 2 * tail)
 
 
 def rank_sum(a: Sequence[float], b: Sequence[float]) -> float:

@@ -195,3 +195,50 @@ def test_the_search_for_a_c2_counts_every_best_evolved_at_15_alone():
     assert "Found 1 (1% to 28% of such runs): ablations/narrow/p7." in text
     # Without the ablations' settings only the fixed experiment is searched.
     assert summarise(scored, 80.0)["c2_search"]["sets"] == {"fixed": 8}
+
+
+def test_the_same_bests_under_8_x_8_are_counted_and_tested_pairwise():
+    """Where the bests were also scored under 8 x 8 samples, each set says how many hold from 5
+    and from 7.5 under it, and McNemar's exact test of the change from 4 x 4."""
+
+    def sampled(name, fine_at_5):
+        run = scored_run(name, 70.0, 30)
+        run["generalisation"][0] = {"wall_height": 5.0, "worst": 0.0, "mean": 5.0}
+        fine = [dict(p) for p in run["generalisation"]]
+        fine[0]["mean"] = fine_at_5
+        run["sampling"] = {
+            "fine_curve": fine,
+            "heights": [5.0, 15.0],
+            "wall_extent_deg": [[9.5, 6.3], [9.5, 33.7]],
+            "mount_deg": 40.0,
+            "accept_deg": 24.0,
+            "nearest_row_deg": 3.0,
+            "centre": [0.25, 0.25],
+            "fine_centre": [0.25, 0.25],
+            "fine_holds_down_to": 5.0 if fine_at_5 == 70.0 else 10.0,
+        }
+        return run
+
+    scored = {
+        "fixed": [sampled(f"p{k}", 70.0) for k in range(6)] + [sampled("p6", 5.0)],
+        "varying": [sampled(f"p{k}", 5.0) for k in range(7)],
+    }
+    summary = summarise(scored, oracle=80.0)
+    fine = summary["fixed"]["fine"]
+    assert summary["fixed"]["holds_from_5"] == 0
+    assert fine["holds_from_5"] == 6 and fine["holds_down_to"] == [5.0] * 6 + [10.0]
+    assert fine["holds_from_5_change"] == {"gained": 6, "lost": 0}
+    assert fine["holds_from_5_p"] == pytest.approx(2 / 64)
+    assert summary["varying"]["fine"]["holds_from_5_p"] == 1.0
+    lines = [
+        line for line in markdown(summary, scored, 32, {}).splitlines() if line.startswith("- ")
+    ]
+    assert (
+        "- fixed: 6 of 7 hold from 5 (4 x 4: 0; 6 gained, 0 lost, McNemar's exact p = 0.031); "
+        "6 of 7 hold from 7.5 (4 x 4: 0; 6 gained, 0 lost, McNemar's exact p = 0.031): "
+        "a change the test supports."
+    ) in lines
+    assert any(
+        line.startswith("- varying: 0 of 7") and "no change the test can tell" in line
+        for line in lines
+    )

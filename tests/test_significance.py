@@ -40,3 +40,15 @@ def test_rank_sum_uses_the_normal_approximation_for_large_groups():
     assert p == pytest.approx(math.erfc(z / math.sqrt(2)))
     assert p < 0.05 and rank_sum(b, a) == pytest.approx(p)
     assert rank_sum(a, a) > 0.9
+
+
+def test_mcnemar_exact_is_the_binomial_test_on_the_pairs_that_changed():
+    from sagabot.evolution.significance import mcnemar_exact
+
+    # Worked by hand: 6 of 6 changed one way, 2 / 2**6; 5 against 1, 2 (1 + 6) / 2**6.
+    assert mcnemar_exact(6, 0) == pytest.approx(2 / 64)
+    assert mcnemar_exact(1, 5) == pytest.approx(14 / 64)
+    assert mcnemar_exact(3, 3) == 1.0
+    assert mcnemar_exact(0, 0) == 1.0  # nothing changed: nothing to tell
+    with pytest.raises(ValueError, match="at least 0"):
+        mcnemar_exact(-1, 2)
