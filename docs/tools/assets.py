@@ -69,10 +69,17 @@ def overview() -> None:
 
 
 def results() -> None:
-    """results.json's counts, results.md and the curves figure from the scores in results.json
+    """results.json's counts, results.md and the figures from the scores in results.json
     (each best's E at every wall height), by the code that writes them in a run directory."""
     from sagabot.evolution.analysis.generalisation import holds_down_to
-    from sagabot.evolution.results import CURVES_FIGURE, markdown, plot_curves, summarise
+    from sagabot.evolution.results import (
+        CURVES_FIGURE,
+        GEOMETRY_FIGURE,
+        markdown,
+        plot_curves,
+        plot_geometry,
+        summarise,
+    )
     from sagabot.files.atomic import write_text
 
     data = json.loads((RESULTS / "results.json").read_text())
@@ -84,6 +91,7 @@ def results() -> None:
     text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
     write_text(RESULTS / "results.md", text)
     plot_curves(RESULTS / CURVES_FIGURE, data["runs"], data["summary"])
+    plot_geometry(RESULTS / GEOMETRY_FIGURE, data["runs"])  # where the bests' sampling was scored
     print(f"results:    {(RESULTS / 'results.md').relative_to(ROOT)}")
 
 
