@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import textwrap
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +34,8 @@ SUFFIXES = (".png", ".pdf", ".svg")
 #: Sizes, inches: a run's curves, one arena (the paper's Figure 1), an arena beside a curve, and
 #: a transfer's arena alone (no simulator to compare with).
 CURVE_SIZE = (7.0, 4.0)
+#: The sampling geometry's figure: a curve's axes with its key beside them.
+GEOMETRY_SIZE = (9.5, 4.5)
 TRAJECTORY_SIZE = 6.0
 TRANSFER_SIZE = (11.0, 5.0)
 TRANSFER_ALONE_SIZE = (5.5, 5.0)
@@ -378,31 +380,47 @@ def plot_generalisation_by_experiment(
 
 def plot_sampling_geometry(
     path: str | os.PathLike[str],
-    extent: Callable[[float], tuple[float, float]],
-    rows: dict[str, float],
+    limits: dict[str, tuple[np.ndarray, np.ndarray]],
+    bests: dict[str, list[tuple[float, float | None]]],
     *,
-    heights: tuple[float, float] = (5.0, 12.0),
+    heights: tuple[float, float] = (5.0, 15.0),
 ) -> Path:
-    """The wall's extent about an eye's axis from the arena's centre (``extent(h)``: degrees
-    below and above) over wall heights, against each controller's nearest sample rows
-    (``rows[label]``, degrees off the axis): a row meets the wall where its line lies under
-    either curve."""
-    h = np.linspace(*heights, 200)
-    spans = np.array([extent(x) for x in h])
-    figure = Figure(figsize=CURVE_SIZE, dpi=DPI)
+    """Each best's ``holds_down_to`` against its acceptance angle (``bests[set]``: (degrees,
+    height or None) pairs, one colour a set, None drawn above the axis's heights as "none"),
+    beside the geometry: ``limits[label]`` = (angles, heights), the heights down to which a
+    sample row meets the wall from the arena's centre."""
+    figure = Figure(figsize=GEOMETRY_SIZE, dpi=DPI)
     ax = figure.add_subplot()
-    ax.plot(h, spans[:, 1], color="black", lw=1.5, label="wall above the axis")
-    ax.plot(h, spans[:, 0], color="black", lw=1.5, ls="--", label="wall below the axis")
-    for k, (label, degrees) in enumerate(rows.items()):
-        ax.axhline(degrees, color=f"C{k % 10}", lw=1.0, alpha=0.8, label=label)
-    ax.set_xlabel("wall height (arena units)")
-    ax.set_ylabel("degrees off the eye's axis")
-    ax.set_ylim(0, max([*rows.values(), float(spans[:, 0].max())]) * 1.6 + 1)
-    ax.set_xlim(*heights)
+    for k, (label, (angles, down_to)) in enumerate(limits.items()):
+        ax.plot(angles, down_to, color="black", lw=1.5, ls=("-", "--", ":")[k % 3], label=label)
+    none = heights[1] + 1.0
+    markers = "osD^vP*X"
+    for k, (name, points) in enumerate(bests.items()):
+        x = [a for a, _ in points]
+        y = [none if h is None else h for _, h in points]
+        ax.scatter(
+            x,
+            y,
+            s=22,
+            marker=markers[k % len(markers)],
+            color=f"C{k % 10}",
+            alpha=0.8,
+            label=name,
+            zorder=3,
+        )
+    ax.axhline(none - 0.5, color="grey", lw=0.6)
+    ax.set_yticks(
+        [*np.arange(heights[0], heights[1] + 0.1, 2.5), none],
+        [*(f"{h:g}" for h in np.arange(heights[0], heights[1] + 0.1, 2.5)), "none"],
+    )
+    ax.set_ylim(heights[0] - 0.5, none + 0.5)
+    ax.set_xlabel("acceptance angle a (degrees)")
+    ax.set_ylabel("wall height (arena units)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="x-small", ncols=2)
+    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.02, 1.0))
     ax.set_title(
-        "from the arena's centre: the wall's extent against each best's nearest sample rows",
+        "each best's holds_down_to (points) against the heights where\n"
+        "its sample rows leave the wall, seen from the centre (lines)",
         fontsize=9,
     )
     figure.tight_layout()

@@ -15,10 +15,10 @@ import numpy as np
 
 from sagabot.evolution.ablations import Ablation
 from sagabot.evolution.analysis.generalisation import HOLD_FROM, HOLD_SHARE, holds_down_to
-from sagabot.evolution.analysis.sampling import wall_extent
+from sagabot.evolution.analysis.sampling import CENTRE_DISTANCE, meets_down_to, row_angles
 from sagabot.evolution.figures import plot_generalisation_by_experiment, plot_sampling_geometry
 from sagabot.evolution.significance import fisher_exact, mcnemar_exact, rank_sum
-from sagabot.model.params import WALL_HEIGHT, WALL_HEIGHT_RANGE
+from sagabot.model.params import EYE_HEIGHT, WALL_HEIGHT, WALL_HEIGHT_RANGE
 
 #: Where the ablations' runs live within a reproduction, as ``ablations/NAME``.
 ABLATIONS_DIR = "ablations"
@@ -79,17 +79,29 @@ def _holds(lowest: float | None, height: float) -> bool:
 
 
 def plot_geometry(path: str | Path, scored: dict[str, list[dict[str, object]]]) -> Path | None:
-    """The wall's extent from the centre against every best's nearest sample rows (the runs
-    scored with their sampling), or None where none was."""
-    rows = {
-        f"{name}/{Path(str(r['run'])).name}": r["sampling"]["nearest_row_deg"]
+    """Every best's holds_down_to against its acceptance angle, beside the heights down to
+    which its nearest and its top sample rows meet the wall from the centre (the runs scored
+    with their sampling), or None where none was."""
+    bests = {
+        name: [(r["sampling"]["accept_deg"], r.get("holds_down_to")) for r in runs]
         for name, runs in scored.items()
-        for r in runs
-        if "sampling" in r
+        if runs and all("sampling" in r for r in runs)
     }
-    if not rows:
+    if not bests:
         return None
-    return plot_sampling_geometry(path, wall_extent, rows)
+    angles = np.linspace(5.0, 90.0, 200)
+    rows = np.array([row_angles(math.radians(a)) for a in angles])
+    limits = {
+        "nearest rows (a/8) meet the wall down to": (
+            angles,
+            np.array([meets_down_to(d) for d in rows[:, 0]]),
+        ),
+        "top rows (3a/8) meet the wall down to": (
+            angles,
+            np.array([meets_down_to(d) for d in rows[:, -1]]),
+        ),
+    }
+    return plot_sampling_geometry(path, limits, bests)
 
 
 def plot_curves(
@@ -336,13 +348,17 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
         f"at the arena's centre and its mean E at heights {at}, under the paper's 4 x 4 "
         "sampling and under 8 x 8 (the scoring only: the controllers evolved under 4 x 4). "
         f"From the centre the wall spans, by height, {geometry} about an eye's axis: where a/8 "
-        "exceeds both, no row of 4 x 4 meets the wall.",
+        "exceeds both, no row of 4 x 4 meets the wall. A row at angle b above the axis meets "
+        f"the wall from the centre down to the height {EYE_HEIGHT:g} + {CENTRE_DISTANCE:g} tan b "
+        "and leaves it below: the rows column gives that height for the nearest rows (a/8) "
+        "and the top ones (3a/8), beside the height the best holds down to.",
         "",
-        f"![The wall's extent from the centre against each best's nearest rows]({GEOMETRY_FIGURE})",
+        f"![Each best's holds_down_to against where its rows leave the wall]({GEOMETRY_FIGURE})",
         "",
-        "| run | mount | accept | a/8 | centre reading 4 x 4 | centre reading 8 x 8 | "
-        "mean E, 4 x 4 | mean E, 8 x 8 | holds down to, 4 x 4 / 8 x 8 |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| run | mount | accept | a/8 | rows on the wall down to, a/8 / 3a/8 | "
+        "centre reading 4 x 4 | centre reading 8 x 8 | mean E, 4 x 4 | mean E, 8 x 8 | "
+        "holds down to, 4 x 4 / 8 x 8 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, r in rows:
         seen = r["sampling"]
@@ -354,6 +370,9 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
             f"{seen['mount_deg']:.0f}°",
             f"{seen['accept_deg']:.0f}°",
             f"{seen['nearest_row_deg']:.1f}°",
+            " / ".join(
+                f"{meets_down_to(b):.1f}" for b in row_angles(math.radians(seen["accept_deg"]))
+            ),
             ", ".join(f"{v * 16:.0f}/16" for v in seen["centre"]),
             ", ".join(f"{v * 64:.0f}/64" for v in seen["fine_centre"]),
             ", ".join(f"{coarse[h]:.1f}" for h in heights),

@@ -63,3 +63,18 @@ def test_a_sampling_other_than_the_paper_s_is_refused_where_it_cannot_be_had():
         WorldParams(supersample=0)
     with pytest.raises(ValueError, match="photo_mode 'camera' samples the paper's 4 x 4"):
         SimBackend(1, config=WorldParams(supersample=8), photo_mode="camera")
+
+
+def test_a_sample_row_meets_the_wall_down_to_the_height_whose_top_it_sees():
+    """Rows lie at (2i + 1) a / 2s above the axis; a row at b degrees meets the wall from the
+    centre down to the height 3 + 18 tan b, where the wall's top is b above the axis."""
+    from sagabot.evolution.analysis.sampling import meets_down_to, row_angles
+
+    assert row_angles(math.radians(80.0)) == pytest.approx([10.0, 30.0])
+    assert row_angles(math.radians(80.0), 8) == pytest.approx([5.0, 15.0, 25.0, 35.0])
+    for height in (5.0, 6.0, 7.5, 15.0):
+        assert meets_down_to(wall_extent(height)[1]) == pytest.approx(height)
+    # The example's eyes (79 degrees): the nearest rows leave the wall below 6.1, the top ones
+    # below 13.2.
+    near, top = (meets_down_to(b) for b in row_angles(math.radians(79.0)))
+    assert (round(near, 1), round(top, 1)) == (6.1, 13.2)

@@ -48,6 +48,19 @@ def nearest_row(accept: float, supersample: int = SUPERSAMPLE) -> float:
     return math.degrees(accept) / (2 * supersample)
 
 
+def row_angles(accept: float, supersample: int = SUPERSAMPLE) -> list[float]:
+    """Degrees off the optical axis of the sample rows above it, nearest first: (2i + 1) a / 2s
+    for s x s (a/8 and 3a/8 under 4 x 4); the rows below mirror them."""
+    return [math.degrees(accept) * (2 * i + 1) / (2 * supersample) for i in range(supersample // 2)]
+
+
+def meets_down_to(degrees: float, distance: float = CENTRE_DISTANCE) -> float:
+    """The lowest wall height whose top lies at least ``degrees`` above an eye's axis seen from
+    ``distance`` (the arena's centre by default): a sample row that far above the axis meets
+    the wall from there at every height down to this one, and leaves it below."""
+    return EYE_HEIGHT + distance * math.tan(math.radians(degrees))
+
+
 def centre_readings(
     eyes: Eyes, heights: tuple[float, ...], supersample: int = SUPERSAMPLE
 ) -> list[float]:
@@ -101,7 +114,9 @@ __all__ = [
     "HEIGHTS",
     "TABLE_HEIGHTS",
     "centre_readings",
+    "meets_down_to",
     "nearest_row",
+    "row_angles",
     "sampling",
     "table_means",
     "wall_extent",
