@@ -146,3 +146,21 @@ def test_a_run_cannot_be_shortened(tmp_path):
     experiment = Experiment(tmp_path, _run_config(load_config(None, TINY), 15.0, 0, 2))
     with pytest.raises(RunError, match=r"cannot shorten .* from 2 to 1 generations"):
         experiment.lengthen(1)
+
+
+def test_every_ablation_is_a_valid_configuration_of_its_experiment():
+    """Each ablation's overrides load as a configuration (a bad key or value would stop a long
+    reproduction only when it reached that ablation), and the narrowest eyes' top rows meet a
+    wall of height 5 from the centre."""
+    import math
+
+    from sagabot.evolution.ablations import ABLATIONS, NARROWEST_ACCEPT
+    from sagabot.evolution.analysis.sampling import meets_down_to, row_angles
+
+    for name, ablation in ABLATIONS.items():
+        config = load_config(None, dict(ablation.overrides))
+        assert ablation.experiment in EXPERIMENTS, name
+        for key, value in ablation.overrides.items():
+            table, field = key.split(".")
+            assert getattr(getattr(config, table), field) == value, (name, key)
+    assert meets_down_to(row_angles(math.radians(NARROWEST_ACCEPT))[-1]) <= 5.0
