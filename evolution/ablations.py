@@ -18,11 +18,6 @@ DENSE_JUNK = 0.55
 #: The acceptance-angle bound of the narrow-eye ablations: a/8 = 7.5 degrees, within the 9.5
 #: degrees the wall spans below an eye at the centre at every height.
 NARROW_ACCEPT = 60.0
-#: The acceptance-angle bound of the narrowest-eye ablation: every row of 4 x 4 (the top ones at
-#: 3a/8 = 6 degrees) meets a wall of height 5 from the centre, whose top lies 6.3 degrees above
-#: an eye's axis there. The narrow-eye populations (about 25 degrees) held down to about where
-#: their top rows leave the wall.
-NARROWEST_ACCEPT = 16.0
 LENGTHS = ("ablation", "experiment", "double")
 
 
@@ -79,9 +74,8 @@ class Ablation:
 
 
 #: Our open choices that "What mattered" names (docs/concepts/model.md), each undone in the
-#: fixed-height experiment; the acceptance angle bounded in either experiment (and bounded
-#: further in the fixed one, the search for a C2); the varying-height experiment for twice as
-#: long.
+#: fixed-height experiment; the acceptance angle bounded in either experiment; the
+#: varying-height experiment for twice as long.
 ABLATIONS: dict[str, Ablation] = {
     "excitatory-gain-1": Ablation(
         "fixed", {"network.excitatory_weight": 1.0}, question="does our gain of 2 matter?"
@@ -99,13 +93,6 @@ ABLATIONS: dict[str, Ablation] = {
         {"genotype.max_accept_degrees": NARROW_ACCEPT},
         "experiment",
         "with eyes that cannot be too wide to see a low wall, do C2-like controllers appear?",
-    ),
-    "narrowest-eyes-fixed": Ablation(
-        "fixed",
-        {"genotype.max_accept_degrees": NARROWEST_ACCEPT},
-        "experiment",
-        "with eyes whose every sample row meets a wall of height 5 from the centre, does a C2 "
-        "appear?",
     ),
     "narrow-eyes-varying": Ablation(
         "varying",

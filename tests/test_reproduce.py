@@ -149,13 +149,9 @@ def test_a_run_cannot_be_shortened(tmp_path):
 
 
 def test_every_ablation_is_a_valid_configuration_of_its_experiment():
-    """Each ablation's overrides load as a configuration (a bad key or value would stop a long
-    reproduction only when it reached that ablation), and the narrowest eyes' top rows meet a
-    wall of height 5 from the centre."""
-    import math
-
-    from sagabot.evolution.ablations import ABLATIONS, NARROWEST_ACCEPT
-    from sagabot.evolution.analysis.sampling import meets_down_to, row_angles
+    """Each ablation's overrides load as a configuration: a bad key or value would stop a long
+    reproduction only when it reached that ablation."""
+    from sagabot.evolution.ablations import ABLATIONS
 
     for name, ablation in ABLATIONS.items():
         config = load_config(None, dict(ablation.overrides))
@@ -163,4 +159,3 @@ def test_every_ablation_is_a_valid_configuration_of_its_experiment():
         for key, value in ablation.overrides.items():
             table, field = key.split(".")
             assert getattr(getattr(config, table), field) == value, (name, key)
-    assert meets_down_to(row_angles(math.radians(NARROWEST_ACCEPT))[-1]) <= 5.0
