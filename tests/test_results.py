@@ -146,8 +146,11 @@ def test_an_ablation_is_tested_against_its_own_experiment():
     tests = ablation_tests(summary["ablations"]["narrow"], summary["varying"])
     assert tests["near_optimal"] == pytest.approx(2 / 12870)  # 8 of 8 against 0 of 8
     assert tests["mean_over_heights"] == pytest.approx(2 / 12870)  # every value above
+    # Every narrow best holds down to 5; no varying one works at 15, so none holds anywhere.
+    assert tests["holds_down_to"] == pytest.approx(2 / 12870)
     text = markdown(summary, scored, 32, {"narrow": narrow.settings()})
     assert "| narrow | varying | genotype.max_accept_degrees = 60.0 | 100 |" in text
+    assert "the median height held down to 5 against none (p = 0.000)" in text
     assert (
         "A difference the tests support: fitness 50 by generation 60 8 of 8 against 0 of 8" in text
     )

@@ -200,8 +200,12 @@ def _fine_counts(
     return counts
 
 
-#: The shares and the measure each ablation is tested on against its experiment.
-TESTED = ("reached_level_by", "near_optimal", "holds_from_5", "holds_from_7_5", "mean_over_heights")
+#: The shares each ablation is tested on against its experiment (Fisher), and the measures
+#: (rank-sum): each best's mean E over the heights, and the height it holds down to (a best
+#: that holds nowhere, or does not work at 15, ranked above every height).
+SHARES = ("reached_level_by", "near_optimal", "holds_from_5", "holds_from_7_5")
+RANKED = ("mean_over_heights", "holds_down_to")
+TESTED = SHARES + RANKED
 #: The test that compares runs of any length alike (the first generations of each).
 SAME_FOR_ANY_LENGTH = ("reached_level_by",)
 #: A difference is reported as one where its test's p is below this.
@@ -210,10 +214,18 @@ SIGNIFICANCE = 0.05
 
 def ablation_tests(ablation: dict[str, object], base: dict[str, object]) -> dict[str, float]:
     """Two-sided p of each difference between an ablation's counts and its experiment's:
-    Fisher's exact test for the shares, the rank-sum test for the curves' levels."""
+    Fisher's exact test for the shares, the rank-sum test for the curves' levels and for the
+    heights held down to."""
     tests = {
         key: fisher_exact(ablation[key], ablation["populations"], base[key], base["populations"])
-        for key in TESTED[:-1]
+        for key in SHARES
     }
-    tests["mean_over_heights"] = rank_sum(ablation["mean_over_heights"], base["mean_over_heights"])
+    for key in RANKED:
+        tests[key] = rank_sum(ranked(ablation[key]), ranked(base[key]))
     return tests
+
+
+def ranked(values: list[float | None]) -> list[float]:
+    """A measure as the rank-sum test takes it: a height held down to of None (holds nowhere)
+    above every height."""
+    return [math.inf if v is None else float(v) for v in values]

@@ -23,6 +23,7 @@ from sagabot.evolution.results.counts import (
     WORKS,
     ablation_tests,
     held_down_to,
+    ranked,
 )
 from sagabot.evolution.results.plots import CURVES_FIGURE, GEOMETRY_FIGURE
 from sagabot.model.params import EYE_HEIGHT
@@ -77,12 +78,14 @@ def _ablation_tables(
         "",
         "Each ablation against its experiment: two-sided p of Fisher's exact test for each share, "
         "and of the Wilcoxon-Mann-Whitney rank-sum test for each population's mean E over every "
-        "wall height scored (its curve's level). Where the generations differ, the shares "
-        "compare runs of different lengths.",
+        "wall height scored (its curve's level) and for the height each best holds down to "
+        "(one that holds nowhere ranked above every height). Where the generations differ, the "
+        "shares compare runs of different lengths.",
         "",
         f"| ablation | against | fitness {FITNESS_LEVEL:g} by generation {REACHED_BY} | "
-        f"near-optimal | hold from 5 | hold from {HOLD_FROM:g} | mean E over the heights |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"near-optimal | hold from 5 | hold from {HOLD_FROM:g} | mean E over the heights | "
+        "holds down to |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, a in ablations.items():
         tests = ablation_tests(summary["ablations"][name], summary[a.experiment])
@@ -330,12 +333,16 @@ TEST_WORDS = {
     "holds_from_5": "holding from 5",
     "holds_from_7_5": f"holding from {HOLD_FROM:g}",
     "mean_over_heights": "median mean E over the heights",
+    "holds_down_to": "the median height held down to",
 }
 
 
 def _told(s: dict[str, object], key: str) -> str:
     if key == "mean_over_heights":
         return f"{float(np.median(s[key])):.1f}"
+    if key == "holds_down_to":
+        median = float(np.median(ranked(s[key])))
+        return "none" if math.isinf(median) else f"{median:g}"
     return f"{s[key]} of {s['populations']}"
 
 
