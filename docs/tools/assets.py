@@ -9,7 +9,11 @@
   in ``docs/reproduce/results.json`` (what ``sagabot reproduce`` wrote into its run directory)
   by the code that writes them there.
 
-``--only NAME`` makes one of ``analysis``, ``overview``, ``results``.
+- ``docs/reproduce/nearest-c2/``: ``sagabot analyse examples/nearest-c2`` at wall heights 15
+  and 5 (the near-optimal best evolved at 15 alone that holds lowest), the figures set beside
+  the paper's C2.
+
+``--only NAME`` makes one of ``analysis``, ``overview``, ``results``, ``nearest``.
 """
 
 from __future__ import annotations
@@ -25,6 +29,12 @@ DOCS = ROOT / "docs"
 ANALYSIS = DOCS / "analysis"
 OVERVIEW = DOCS / "assets" / "overview.png"
 RESULTS = DOCS / "reproduce"
+NEAREST = RESULTS / "nearest-c2"
+#: The nearest to a C2: the controller, the heights it is analysed at, the figures kept of each.
+NEAREST_SOURCE = "examples/nearest-c2"
+NEAREST_HEIGHTS = (15.0, 5.0)
+NEAREST_FIGURES = ("rphi_field.png", "rphi_trajectories.png")
+NEAREST_ONCE = ("rphi_intensity.png", "generalisation.png", "network_pruned.png")
 
 
 def analysis() -> None:
@@ -95,7 +105,33 @@ def results() -> None:
     print(f"results:    {(RESULTS / 'results.md').relative_to(ROOT)}")
 
 
-MAKERS = {"analysis": analysis, "overview": overview, "results": results}
+def nearest() -> None:
+    """The nearest to a C2 analysed at each of NEAREST_HEIGHTS, into a temporary folder; the
+    figures the reproduction guide shows kept in NEAREST as NAME_hH.png (those that do not
+    depend on the height once), with each analysis's analysis.json."""
+    import shutil
+    import tempfile
+
+    from sagabot.cli import main as cli
+
+    os.chdir(ROOT)
+    NEAREST.mkdir(parents=True, exist_ok=True)
+    for height in NEAREST_HEIGHTS:
+        with tempfile.TemporaryDirectory() as folder:
+            argv = ["analyse", NEAREST_SOURCE, "--out", folder, "--wall-height", f"{height:g}"]
+            if cli(argv):
+                raise SystemExit(f"sagabot {' '.join(argv)} failed")
+            for name in NEAREST_FIGURES:
+                stem, suffix = name.rsplit(".", 1)
+                shutil.copyfile(Path(folder) / name, NEAREST / f"{stem}_h{height:g}.{suffix}")
+            if height == NEAREST_HEIGHTS[0]:  # the same at any height
+                for name in NEAREST_ONCE:
+                    shutil.copyfile(Path(folder) / name, NEAREST / name)
+            shutil.copyfile(Path(folder) / "analysis.json", NEAREST / f"analysis_h{height:g}.json")
+    print(f"nearest:    {NEAREST.relative_to(ROOT)}")
+
+
+MAKERS = {"analysis": analysis, "overview": overview, "results": results, "nearest": nearest}
 
 
 def main(argv: list[str] | None = None) -> int:

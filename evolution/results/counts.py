@@ -110,7 +110,8 @@ def c2_search(
 ) -> dict[str, object]:
     """The paper's C2 searched for: the bests evolved at height 15 alone (the fixed experiment
     and each ablation of it) that are near-optimal at 15 (``threshold``) and hold down to 5;
-    how many were tried, in which sets, and the near-optimal ones that hold lowest."""
+    how many were tried, in which sets, and the near-optimal ones that hold lowest (the nearest
+    to a C2 first: of those that hold lowest, the highest mean E at 15)."""
     fixed = [
         name
         for name in scored
@@ -131,7 +132,8 @@ def c2_search(
             near.append({"run": label, "mean": r["mean"], "holds_down_to": lowest})
             if _holds(lowest, WALL_HEIGHT_RANGE[0]):
                 found.append(label)
-    near.sort(key=lambda r: (r["holds_down_to"] is None, r["holds_down_to"] or 0.0))
+    # Those that hold lowest first; among them, the highest mean E at 15.
+    near.sort(key=lambda r: (r["holds_down_to"] is None, r["holds_down_to"] or 0.0, -r["mean"]))
     tried = sum(len(scored[name]) for name in fixed)
     return {
         "sets": {name: len(scored[name]) for name in fixed},
