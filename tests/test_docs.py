@@ -167,3 +167,33 @@ def test_no_page_or_comment_cites_a_project_issue_by_number():
             if pattern.search(line):
                 found.append(f"{name}:{number}: {line.strip()[:80]}")
     assert not found, "\n".join(found)
+
+
+def test_the_nearest_to_a_c2_reads_as_its_analyses_say():
+    """The reproduction guide's account of the nearest to a C2 follows from the two analyses
+    ``make docs-assets`` keeps beside its figures: the source and heights they ran on, the
+    attractors and the agreement the text quotes."""
+    nearest = DOCS / "reproduce" / "nearest-c2"
+    at = {h: json.loads((nearest / f"analysis_h{h}.json").read_text()) for h in (15, 5)}
+    for height, analysis in at.items():
+        assert (analysis["source"], analysis["wall_height"]) == ("examples/nearest-c2", height)
+    high, low = (at[h]["rphi"] for h in (15, 5))
+    assert [(round(a["r"], 1), round(a["share"], 2)) for a in high["attractors"]] == [
+        (2.1, 0.71),
+        (2.1, 0.29),
+    ]
+    largest = max(low["attractors"], key=lambda a: a["share"])
+    assert (round(largest["r"], 1), round(largest["share"], 2)) == (3.3, 0.09)
+    assert len(low["attractors"]) == 89
+    assert round(sum(a["share"] for a in low["attractors"] if a["r"] >= 4), 2) == 0.77
+    assert round(sum(a["share"] for a in low["attractors"] if a["r"] < 2.5), 2) == 0.07
+    agreement = [round(r["agreement"]["mean_cosine"], 2) for r in (high, low)]
+    assert agreement == [0.97, 0.99]
+    assert at[15]["holds_down_to"] == 6.0
+    guide = (DOCS / "guides" / "reproduction.md").read_text()
+    for said in (
+        "where 71% and 29% of the field's",
+        "end at 89 attractors, the largest taking 9% of them, at r ≈ 3.3; 77% of the paths end 4",
+        "and 7% within 2.5 of it",
+    ):
+        assert said in " ".join(guide.split()), said
