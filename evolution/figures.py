@@ -386,14 +386,17 @@ def plot_sampling_geometry(
     heights: tuple[float, float] = (5.0, 15.0),
 ) -> Path:
     """Each best's ``holds_down_to`` against its acceptance angle (``bests[set]``: (degrees,
-    height or None) pairs, one colour a set, None drawn above the axis's heights as "none"),
+    height or None) pairs, one colour a set, None drawn above every height as "none"; the axis
+    runs over ``heights``, or up to the highest held),
     beside the geometry: ``limits[label]`` = (angles, heights), the heights down to which a
     sample row meets the wall from the arena's centre."""
     figure = Figure(figsize=GEOMETRY_SIZE, dpi=DPI)
     ax = figure.add_subplot()
     for k, (label, (angles, down_to)) in enumerate(limits.items()):
         ax.plot(angles, down_to, color="black", lw=1.5, ls=("-", "--", ":")[k % 3], label=label)
-    none = heights[1] + 1.0
+    held = [h for points in bests.values() for _, h in points if h is not None]
+    top = max([heights[1], *held])
+    none = top + 1.0
     markers = "osD^vP*X"
     for k, (name, points) in enumerate(bests.items()):
         x = [a for a, _ in points]
@@ -409,10 +412,8 @@ def plot_sampling_geometry(
             zorder=3,
         )
     ax.axhline(none - 0.5, color="grey", lw=0.6)
-    ax.set_yticks(
-        [*np.arange(heights[0], heights[1] + 0.1, 2.5), none],
-        [*(f"{h:g}" for h in np.arange(heights[0], heights[1] + 0.1, 2.5)), "none"],
-    )
+    ticks = np.arange(heights[0], top + 0.1, 2.5 if top <= heights[1] else 5.0)
+    ax.set_yticks([*ticks, none], [*(f"{h:g}" for h in ticks), "none"])
     ax.set_ylim(heights[0] - 0.5, none + 0.5)
     ax.set_xlabel("acceptance angle a (degrees)")
     ax.set_ylabel("wall height (arena units)")

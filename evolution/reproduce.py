@@ -266,6 +266,6 @@ def reproduce(
     write_text(out / "results.json", json.dumps(results, indent=1) + "\n")
     write_text(out / "results.md", markdown(summary, scored, trials, settings))
     plot_curves(out / CURVES_FIGURE, scored, summary)
-    plot_geometry(out / GEOMETRY_FIGURE, scored)
+    plot_geometry(out / GEOMETRY_FIGURE, scored, summary)
     write_report(out)
     return results

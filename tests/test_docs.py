@@ -190,10 +190,45 @@ def test_the_nearest_to_a_c2_reads_as_its_analyses_say():
     agreement = [round(r["agreement"]["mean_cosine"], 2) for r in (high, low)]
     assert agreement == [0.97, 0.99]
     assert at[15]["holds_down_to"] == 6.0
+    curve = {p["wall_height"]: round(p["mean"], 1) for p in at[15]["generalisation"]}
+    assert [curve[h] for h in (15.0, 6.0, 5.5, 5.0)] == [78.0, 74.6, 32.0, 4.7]
     guide = (DOCS / "guides" / "reproduction.md").read_text()
     for said in (
         "where 71% and 29% of the field's",
         "end at 89 attractors, the largest taking 9% of them, at r ≈ 3.3; 77% of the paths end 4",
         "and 7% within 2.5 of it",
+        "a mean E of 78.0 at 15, 74.6 at 6, 32.0 at 5.5 and 4.7 at 5",
     ):
         assert said in " ".join(guide.split()), said
+
+
+def test_the_nearest_to_a_c2_is_the_one_its_candidates_give():
+    """The narrow-eye bests the guide reads (candidates.json, as the reproduction scores them):
+    the near-optimal ones that hold lowest hold down to 6, p5 has the highest E at 15 of them
+    and is examples/nearest-c2; the eyes' widths and where their top rows leave the wall."""
+    import math
+
+    from sagabot.evolution.analysis.sampling import meets_down_to, row_angles
+    from sagabot.evolution.results import held_down_to
+
+    data = json.loads((DOCS / "reproduce" / "results.json").read_text())
+    threshold = data["summary"]["near_optimal_threshold"]
+    runs = json.loads((DOCS / "reproduce" / "nearest-c2" / "candidates.json").read_text())["runs"]
+    near = {
+        Path(r["run"]).name: (held_down_to(r["generalisation"], threshold), r["mean"])
+        for r in runs
+        if r["mean"] >= threshold
+    }
+    lowest = min(h for h, _ in near.values())
+    at_lowest = {name: mean for name, (h, mean) in near.items() if h == lowest}
+    assert (lowest, len(at_lowest)) == (6.0, 4)
+    assert max(at_lowest, key=at_lowest.get) == "p5" and round(at_lowest["p5"], 1) == 75.0
+    assert sorted({h for h, _ in near.values()}) == [6.0, 6.5]
+    widths = sorted(math.degrees(r["eyes"]["accept"]) for r in runs)
+    assert round(widths[0]) == 23 and round(widths[-2]) == 27 and round(widths[-1]) == 60
+    tops = [meets_down_to(row_angles(math.radians(w))[-1]) for w in widths[:-1]]
+    assert (round(min(tops), 1), round(max(tops), 1)) == (5.8, 6.2)
+    assert sum(r["reached_level_at"] is not None for r in runs) == 6
+    best = json.loads((ROOT / "examples" / "nearest-c2" / "best.json").read_text())
+    p5 = next(r for r in runs if r["run"].endswith("/p5"))
+    assert best["fitness"] == p5["evolved_fitness"] and best["generation"] == p5["generation"]

@@ -148,7 +148,7 @@ def test_a_run_cannot_be_shortened(tmp_path):
         experiment.lengthen(1)
 
 
-def test_every_ablation_is_a_valid_configuration_of_its_experiment():
+def test_every_ablation_s_overrides_load_as_a_configuration():
     """Each ablation's overrides load as a configuration: a bad key or value would stop a long
     reproduction only when it reached that ablation."""
     from sagabot.evolution.ablations import ABLATIONS

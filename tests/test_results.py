@@ -158,33 +158,48 @@ def test_an_ablation_is_tested_against_its_own_experiment():
 
 def test_the_search_for_a_c2_counts_every_best_evolved_at_15_alone():
     """A C2: evolved at 15 (the fixed experiment or an ablation of it), near-optimal at 15 and
-    holding down to 5. A varying-height best that would qualify is not one; finding none says
-    what the runs tried bound."""
+    holding down to 5. A varying-height best that would qualify is not one; finding none says,
+    set by set, what the runs tried bound; the nearest are those that hold lowest, the highest
+    E at 15 first among equals, those that hold nowhere last."""
     from sagabot.evolution.ablations import Ablation
 
-    def low_at_5(name, mean):
+    def low_at(name, mean, height):  # fine from height up, lost below it
         run = scored_run(name, mean, 30)
-        run["generalisation"][0] = {"wall_height": 5.0, "worst": 0.0, "mean": 5.0}
+        for point in run["generalisation"]:
+            if point["wall_height"] < height:
+                point["mean"] = point["worst"] = 5.0
         return run
 
     narrow = Ablation("fixed", {"genotype.max_accept_degrees": 60.0}, "experiment")
     wide = Ablation("varying", {"genotype.max_accept_degrees": 60.0}, "experiment")
     settings = {"narrow": narrow.settings(), "wide": wide.settings()}
+    nowhere = scored_run("p0", 70.0, 30)
+    nowhere["generalisation"][-1] = {"wall_height": 20.0, "worst": 0.0, "mean": 0.0}
     scored = {
-        "fixed": [low_at_5(f"p{k}", 70.0) for k in range(8)],
+        "fixed": [nowhere] + [low_at(f"p{k}", 66.0 + k, 15.0) for k in range(1, 8)],
         "varying": [scored_run(f"p{k}", 70.0, 30) for k in range(8)],
-        "ablations/narrow": [low_at_5(f"p{k}", 70.0) for k in range(7)]
+        "ablations/narrow": [low_at(f"p{k}", 70.0 - k, 10.0) for k in range(7)]
         + [scored_run("p7", 40.0, 30)],  # holds from 5, but not near-optimal (64 is)
         "ablations/wide": [scored_run(f"p{k}", 70.0, 30) for k in range(8)],
     }
     search = summarise(scored, 80.0, settings)["c2_search"]
-    assert search["sets"] == {"fixed": 8, "ablations/narrow": 8}
+    assert list(search["sets"]) == ["fixed", "ablations/narrow"]
+    assert search["sets"]["ablations/narrow"] == {
+        "tried": 8,
+        "generations": 100,
+        "near_optimal": 7,
+        "found": 0,
+        "found_ci95": pytest.approx(share_interval(0, 8)),
+    }
     assert (search["tried"], search["near_optimal"], search["found"]) == (16, 15, [])
-    assert search["found_ci95"][1] == pytest.approx(share_interval(0, 16)[1])
-    assert [r["holds_down_to"] for r in search["nearest"]] == [10.0] * 5
-    text = markdown(summarise(scored, 80.0, settings), scored, 32, settings)
-    assert "Tried: 16 bests (fixed 8, ablations/narrow 8), 15 of them near-optimal." in text
-    assert "None found: 0 of 16 puts the share of such runs that give a C2 at 19% or less" in text
+    # The narrow ones hold down to 10 (the highest E first), then the fixed ones to 15 (p0,
+    # which fails at 20, holds nowhere and comes last).
+    assert [r["run"] for r in search["nearest"]] == [f"ablations/narrow/p{k}" for k in range(5)]
+    assert {r["holds_down_to"] for r in search["nearest"]} == {10.0}
+    everyone = summarise(scored, 80.0, settings)
+    text = markdown(everyone, scored, 32, settings)
+    assert "Tried: 16 bests, 15 of them near-optimal. None found." in text
+    assert "ablations/narrow (100 generations) 0 of 8, 7 near-optimal, 32% or less" in text
 
     scored["ablations/narrow"][7] = scored_run("p7", 70.0, 30)
     search = summarise(scored, 80.0, settings)["c2_search"]
@@ -194,10 +209,24 @@ def test_the_search_for_a_c2_counts_every_best_evolved_at_15_alone():
         "mean": 70.0,
         "holds_down_to": 5.0,
     }
+    assert search["sets"]["ablations/narrow"]["found_ci95"] == pytest.approx(share_interval(1, 8))
     text = markdown(summarise(scored, 80.0, settings), scored, 32, settings)
-    assert "Found 1 (1% to 28% of such runs): ablations/narrow/p7." in text
+    assert "Found 1: ablations/narrow/p7." in text
+    assert "ablations/narrow (100 generations) 1 of 8, 8 near-optimal, 2% to 47%" in text
     # Without the ablations' settings only the fixed experiment is searched.
-    assert summarise(scored, 80.0)["c2_search"]["sets"] == {"fixed": 8}
+    assert list(summarise(scored, 80.0)["c2_search"]["sets"]) == ["fixed"]
+    # Those that hold nowhere come after those that hold somewhere.
+    fixed_only = summarise({"fixed": scored["fixed"], "varying": []}, 80.0)["c2_search"]
+    holds = [r["holds_down_to"] for r in fixed_only["nearest"]]
+    assert holds == [15.0] * 5 and [r["mean"] for r in fixed_only["nearest"]] == [
+        73,
+        72,
+        71,
+        70,
+        69,
+    ]
+    every = summarise({"fixed": scored["fixed"][:2], "varying": []}, 80.0)["c2_search"]
+    assert [r["holds_down_to"] for r in every["nearest"]] == [15.0, None]
 
 
 def test_the_same_bests_under_8_x_8_are_counted_and_tested_pairwise():

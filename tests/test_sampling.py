@@ -78,3 +78,9 @@ def test_a_sample_row_meets_the_wall_down_to_the_height_whose_top_it_sees():
     # below 13.2.
     near, top = (meets_down_to(b) for b in row_angles(math.radians(79.0)))
     assert (round(near, 1), round(top, 1)) == (6.1, 13.2)
+
+
+def test_an_odd_sampling_has_a_row_on_the_axis():
+    from sagabot.evolution.analysis.sampling import row_angles
+
+    assert row_angles(math.radians(90.0), 3) == pytest.approx([0.0, 30.0])

@@ -101,7 +101,7 @@ def results() -> None:
     text = markdown(data["summary"], data["runs"], data["trials"], data["ablations"])
     write_text(RESULTS / "results.md", text)
     plot_curves(RESULTS / CURVES_FIGURE, data["runs"], data["summary"])
-    plot_geometry(RESULTS / GEOMETRY_FIGURE, data["runs"])  # where the bests' sampling was scored
+    plot_geometry(RESULTS / GEOMETRY_FIGURE, data["runs"], data["summary"])  # where sampled
     print(f"results:    {(RESULTS / 'results.md').relative_to(ROOT)}")
 
 
@@ -124,7 +124,8 @@ def nearest() -> None:
             for name in NEAREST_FIGURES:
                 stem, suffix = name.rsplit(".", 1)
                 shutil.copyfile(Path(folder) / name, NEAREST / f"{stem}_h{height:g}.{suffix}")
-            if height == NEAREST_HEIGHTS[0]:  # the same at any height
+            if height == NEAREST_HEIGHTS[0]:  # the curve and the maps cover every height; the
+                # network as pruned at 15
                 for name in NEAREST_ONCE:
                     shutil.copyfile(Path(folder) / name, NEAREST / name)
             shutil.copyfile(Path(folder) / "analysis.json", NEAREST / f"analysis_h{height:g}.json")

@@ -49,9 +49,11 @@ def nearest_row(accept: float, supersample: int = SUPERSAMPLE) -> float:
 
 
 def row_angles(accept: float, supersample: int = SUPERSAMPLE) -> list[float]:
-    """Degrees off the optical axis of the sample rows above it, nearest first: (2i + 1) a / 2s
-    for s x s (a/8 and 3a/8 under 4 x 4); the rows below mirror them."""
-    return [math.degrees(accept) * (2 * i + 1) / (2 * supersample) for i in range(supersample // 2)]
+    """Degrees off the optical axis of the sample rows on it and above it, nearest first: the
+    centres of s sub-squares across a, ((k + 1/2) / s - 1/2) a (a/8 and 3a/8 under 4 x 4; an
+    odd s has a row on the axis); the rows below mirror them."""
+    offsets = [(k + 0.5) / supersample - 0.5 for k in range(supersample)]
+    return [math.degrees(accept) * f for f in offsets if f >= 0]
 
 
 def meets_down_to(degrees: float, distance: float = CENTRE_DISTANCE) -> float:

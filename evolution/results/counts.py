@@ -103,6 +103,10 @@ def summarise(
     return summary
 
 
+#: The near-optimal bests the C2 search lists, those that hold lowest first.
+NEAREST = 5
+
+
 def c2_search(
     scored: dict[str, list[dict[str, object]]],
     threshold: float,
@@ -110,8 +114,10 @@ def c2_search(
 ) -> dict[str, object]:
     """The paper's C2 searched for: the bests evolved at height 15 alone (the fixed experiment
     and each ablation of it) that are near-optimal at 15 (``threshold``) and hold down to 5;
-    how many were tried, in which sets, and the near-optimal ones that hold lowest (the nearest
-    to a C2 first: of those that hold lowest, the highest mean E at 15)."""
+    per set, how many were tried and found, with Wilson's interval for the share of its runs
+    that give one (the sets' settings differ, so the shares are not pooled); and the
+    near-optimal ones that hold lowest (the nearest to a C2 first: of those that hold lowest,
+    the highest mean E at 15)."""
     fixed = [
         name
         for name in scored
@@ -122,8 +128,9 @@ def c2_search(
             and Ablation.from_settings(settings[name.split("/", 1)[1]]).experiment == "fixed"
         )
     ]
-    found, near = [], []
+    sets, found, near = {}, [], []
     for name in fixed:
+        mine = []
         for r in scored[name]:
             if r["mean"] < threshold:
                 continue
@@ -131,22 +138,25 @@ def c2_search(
             label = f"{name}/{Path(str(r['run'])).name}"
             near.append({"run": label, "mean": r["mean"], "holds_down_to": lowest})
             if _holds(lowest, WALL_HEIGHT_RANGE[0]):
-                found.append(label)
-    # Those that hold lowest first; among them, the highest mean E at 15.
+                mine.append(label)
+        n = len(scored[name])
+        sets[name] = {
+            "tried": n,
+            "generations": max((r.get("generations", 0) for r in scored[name]), default=0),
+            "near_optimal": sum(r["mean"] >= threshold for r in scored[name]),
+            "found": len(mine),
+            "found_ci95": share_interval(len(mine), n),
+        }
+        found += mine
+    # Those that hold lowest first (None last); among them, the highest mean E at 15.
     near.sort(key=lambda r: (r["holds_down_to"] is None, r["holds_down_to"] or 0.0, -r["mean"]))
-    tried = sum(len(scored[name]) for name in fixed)
     return {
-        "sets": {name: len(scored[name]) for name in fixed},
-        "tried": tried,
+        "sets": sets,
+        "tried": sum(s["tried"] for s in sets.values()),
         "near_optimal": len(near),
         "found": found,
-        "found_ci95": share_interval(len(found), tried),
         "nearest": near[:NEAREST],
     }
-
-
-#: The near-optimal bests the C2 search lists, those that hold lowest first.
-NEAREST = 5
 
 
 def _counts(runs: list[dict[str, object]], threshold: float) -> dict[str, object]:

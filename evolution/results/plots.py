@@ -11,6 +11,7 @@ import numpy as np
 from sagabot.evolution.analysis.generalisation import HOLD_SHARE
 from sagabot.evolution.analysis.sampling import meets_down_to, row_angles
 from sagabot.evolution.figures import plot_generalisation_by_experiment, plot_sampling_geometry
+from sagabot.evolution.results.counts import held_down_to
 from sagabot.model.params import WALL_HEIGHT
 
 #: The figure of every population's curve, beside results.md.
@@ -19,15 +20,23 @@ CURVES_FIGURE = "generalisation.png"
 GEOMETRY_FIGURE = "sampling.png"
 
 
-def plot_geometry(path: str | Path, scored: dict[str, list[dict[str, object]]]) -> Path | None:
-    """Every best's holds_down_to against its acceptance angle, beside the heights down to
-    which its nearest and its top sample rows meet the wall from the centre (the runs scored
-    with their sampling), or None where none was."""
+def plot_geometry(
+    path: str | Path, scored: dict[str, list[dict[str, object]]], summary: dict[str, object]
+) -> Path | None:
+    """Every best's holds_down_to (as the counts take it: none where it does not work at 15)
+    against its acceptance angle, beside the heights down to which its nearest and its top
+    sample rows meet the wall from the centre; the runs scored with their sampling, or None
+    where none was."""
+    threshold = summary["near_optimal_threshold"]
     bests = {
-        name: [(r["sampling"]["accept_deg"], r.get("holds_down_to")) for r in runs]
+        name: [
+            (r["sampling"]["accept_deg"], held_down_to(r["generalisation"], threshold))
+            for r in runs
+            if "sampling" in r
+        ]
         for name, runs in scored.items()
-        if runs and all("sampling" in r for r in runs)
     }
+    bests = {name: points for name, points in bests.items() if points}
     if not bests:
         return None
     angles = np.linspace(5.0, 90.0, 200)

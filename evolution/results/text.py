@@ -80,7 +80,8 @@ def _ablation_tables(
         "and of the Wilcoxon-Mann-Whitney rank-sum test for each population's mean E over every "
         "wall height scored (its curve's level) and for the height each best holds down to "
         "(one that holds nowhere ranked above every height). Where the generations differ, the "
-        "shares compare runs of different lengths.",
+        "tests compare runs of different lengths, and only the first generations' progress is "
+        "read.",
         "",
         f"| ablation | against | fitness {FITNESS_LEVEL:g} by generation {REACHED_BY} | "
         f"near-optimal | hold from 5 | hold from {HOLD_FROM:g} | mean E over the heights | "
@@ -94,7 +95,7 @@ def _ablation_tables(
     return lines
 
 
-def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
+def _sampling_table(scored: dict[str, list[dict[str, object]]], threshold: float) -> list[str]:
     """Each best's eyes beside what they read at the centre and its E at the table's heights,
     under the paper's 4 x 4 sampling and under 8 x 8 (the scoring only); runs scored without it
     are left out."""
@@ -144,7 +145,8 @@ def _sampling_table(scored: dict[str, list[dict[str, object]]]) -> list[str]:
             ", ".join(f"{v * 64:.0f}/64" for v in seen["fine_centre"]),
             ", ".join(f"{coarse[h]:.1f}" for h in heights),
             ", ".join(f"{fine[h]:.1f}" for h in heights),
-            f"{_height(r.get('holds_down_to'))} / {_height(seen['fine_holds_down_to'])}",
+            f"{_height(held_down_to(r['generalisation'], threshold))} / "
+            f"{_height(held_down_to(seen['fine_curve'], threshold))}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
@@ -218,30 +220,36 @@ def _claims(summary: dict[str, object]) -> list[str]:
 
 
 def _c2_lines(summary: dict[str, object]) -> list[str]:
-    """The search for a C2, said from its counts: what was found, or what finding none bounds."""
+    """The search for a C2, said from its counts: what was found, or what finding none bounds,
+    set by set."""
     search = summary.get("c2_search")
     if not search or not search["tried"]:
         return []
-    sets = ", ".join(f"{name} {n}" for name, n in search["sets"].items())
-    low, high = search["found_ci95"]
     head = (
         f"- A C2 searched for: a best evolved at 15 alone that is near-optimal at 15 and holds "
-        f"down to 5. Tried: {search['tried']} bests ({sets}), {search['near_optimal']} of them "
+        f"down to 5. Tried: {search['tried']} bests, {search['near_optimal']} of them "
         "near-optimal."
     )
     if search["found"]:
-        body = (
-            f" Found {len(search['found'])} ({low:.0%} to {high:.0%} of such runs): "
-            f"{', '.join(search['found'])}."
-        )
+        body = f" Found {len(search['found'])}: {', '.join(search['found'])}."
     else:
         body = (
-            f" None found: 0 of {search['tried']} puts the share of such runs that give a C2 "
-            f"at {high:.0%} or less (Wilson's 95% upper bound); a rarer C2 is not ruled out."
+            " None found. Set by set, finding none puts the share of such runs that give a C2 "
+            "at (Wilson's 95% upper bound):"
         )
+    per_set = "; ".join(
+        f"{name} ({s['generations']} generations) {s['found']} of {s['tried']}, "
+        f"{s['near_optimal']} near-optimal, "
+        + (
+            f"{s['found_ci95'][1]:.0%} or less"
+            if not s["found"]
+            else f"{s['found_ci95'][0]:.0%} to {s['found_ci95'][1]:.0%}"
+        )
+        for name, s in search["sets"].items()
+    )
     nearest = "; ".join(f"{r['run']} {_height(r['holds_down_to'])}" for r in search["nearest"])
     tail = f" The near-optimal ones that hold lowest (holds down to): {nearest}." if nearest else ""
-    return [head + body + tail]
+    return [f"{head}{body} {per_set}.{tail}"]
 
 
 def _height(h: float | None) -> str:
@@ -410,7 +418,7 @@ def markdown(
         f"*Every population's mean E over the {trials} fresh trials at each wall height; a dot "
         "where it holds down to.*",
     ]
-    lines += _sampling_table(scored)
+    lines += _sampling_table(scored, threshold)
     lines += _fine_lines(summary)
     lines += ["", "The paper's generalisation claims:", "", *_claims(summary)]
     lines += _c2_lines(summary)
