@@ -103,6 +103,15 @@ def summarise(
     return summary
 
 
+def _experiment_of(name: str, settings: dict[str, dict[str, object]]) -> str | None:
+    """The experiment a set of runs belongs to: its own name, or its ablation's experiment
+    (None for an ablation whose settings are not given)."""
+    if not name.startswith(f"{ABLATIONS_DIR}/"):
+        return name
+    ablation = settings.get(name.split("/", 1)[1])
+    return None if ablation is None else Ablation.from_settings(ablation).experiment
+
+
 #: The near-optimal bests the C2 search lists, those that hold lowest first.
 NEAREST = 5
 
@@ -118,16 +127,7 @@ def c2_search(
     that give one (the sets' settings differ, so the shares are not pooled); and the
     near-optimal ones that hold lowest (the nearest to a C2 first: of those that hold lowest,
     the highest mean E at 15)."""
-    fixed = [
-        name
-        for name in scored
-        if name == "fixed"
-        or (
-            name.startswith(f"{ABLATIONS_DIR}/")
-            and name.split("/", 1)[1] in settings
-            and Ablation.from_settings(settings[name.split("/", 1)[1]]).experiment == "fixed"
-        )
-    ]
+    fixed = [name for name in scored if _experiment_of(name, settings) == "fixed"]
     sets, found, near = {}, [], []
     for name in fixed:
         mine = []
