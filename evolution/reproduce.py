@@ -5,10 +5,10 @@ height drawn from [5, 40]. Population k of either is its own run directory
 (``OUT/fixed/pK``, ``OUT/varying/pK``) with run seed ``seed + k``, so the two experiments start
 from the same generation 0; an interrupted reproduction resumes where it stopped, each run like
 ``sagabot evolve --resume``. Then every population's best controller is scored on the same fresh
-trials (common random numbers): its fitness at height 15 and its best single trial, the tactile
-lesion, and its fitness over wall heights 5 to 40; with the pose oracle's best attainable score
-(``sagabot bench score``) as the yardstick. ``results.json`` holds every number, ``results.md``
-the table.
+trials (common random numbers; best_score.py, which keeps each score in its run): its fitness at
+height 15 and its best single trial, the tactile lesion, and its fitness over wall heights 5 to
+40; with the pose oracle's best attainable score (``sagabot bench score``) as the yardstick.
+``results.json`` holds every number, ``results.md`` the table.
 """
 
 from __future__ import annotations
@@ -23,17 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from sagabot.evolution.ablations import Ablation
-from sagabot.evolution.analysis.generalisation import generalisation, holds_down_to
-from sagabot.evolution.analysis.lesions import lesion_variants
-from sagabot.evolution.analysis.sampling import sampling
-from sagabot.evolution.analysis.variants import (
-    Variant,
-    change_interval,
-    fresh_task,
-    run_variants,
-    tile,
-)
 from sagabot.evolution.bench import best_attainable_scores
+from sagabot.evolution.best_score import SCORE_SEED, SCORE_TRIALS, score_bests
 from sagabot.evolution.config import VARYING, ExperimentConfig, config_to_dict, load_config
 from sagabot.evolution.executors.local import Executor
 from sagabot.evolution.experiment import CHECKPOINT, Experiment
@@ -42,22 +33,17 @@ from sagabot.evolution.results import (
     ABLATIONS_DIR,
     CURVES_FIGURE,
     GEOMETRY_FIGURE,
-    first_reaching,
     markdown,
     plot_curves,
     plot_geometry,
     summarise,
 )
-from sagabot.evolution.source import load_controller
 from sagabot.files.atomic import write_text
 from sagabot.model.params import WALL_HEIGHT
 
 #: *paper*: eight populations in each experiment, the fixed height 15 and heights from [5, 40].
 POPULATIONS = 8
 EXPERIMENTS = {"fixed": WALL_HEIGHT, "varying": VARYING}
-#: Fresh trials each best controller is scored on, and their seed.
-SCORE_TRIALS = 32
-SCORE_SEED = 1993
 #: Trials of the pose oracle, whose median is the best a trial allows (``sagabot bench score``).
 ORACLE_TRIALS = 480
 
@@ -192,37 +178,6 @@ def _flat(config: ExperimentConfig) -> dict[str, object]:
     }
 
 
-def score_best(directory: Path, trials: int) -> dict[str, object]:
-    """A run's best controller on the fresh trials: fitness at 15, tactile lesion, heights."""
-    saved = load_controller(directory)
-    params = saved.config.network
-    task = fresh_task(saved.config, trials, WALL_HEIGHT)
-    draws = task.draw(np.random.default_rng(SCORE_SEED), 1)
-    original = Variant("original", saved.eyes, saved.network)
-    tactile = lesion_variants(original)[0]
-    scores = run_variants([original, tactile], tile(draws, 2), task, params)
-    change, low, high = change_interval(scores[0].scores, scores[1].scores)
-    heights = generalisation(original, draws, task, params)
-    seen = sampling(original, draws, task, params, curve=heights)
-    best = json.loads((directory / "best.json").read_text())
-    return {
-        "run": str(directory),
-        "evolved_fitness": best["fitness"],
-        "generation": best["generation"],
-        "generations": saved.config.run.generations,
-        "reached_level_at": first_reaching(directory),
-        "worst": scores[0].worst,
-        "mean": scores[0].mean,
-        "best_trial": float(scores[0].scores.max()),
-        "tactile_change": change,
-        "tactile_change_ci95": [low, high],
-        "generalisation": heights,
-        "holds_down_to": holds_down_to(heights),
-        "eyes": {"mount": saved.eyes.mount, "accept": saved.eyes.accept},
-        "sampling": {k: v for k, v in seen.items() if k not in ("curve", "holds_down_to")},
-    }
-
-
 def reproduce(
     out: str | os.PathLike[str],
     *,
@@ -235,11 +190,13 @@ def reproduce(
     trials: int = SCORE_TRIALS,
     oracle_trials: int = ORACLE_TRIALS,
     executor: Executor | None = None,
+    workers: int | None = None,
     report: Callable[[str], None] = print,
 ) -> dict[str, object]:
     """Evolve (or resume) both experiments into ``out`` (and each of ``ablations``: name -> an
     Ablation, or the overrides of the fixed-height experiment), score every population's best
-    and write results.json, results.md and report.html."""
+    (in ``workers`` processes, None: one per CPU; each score kept in its run) and write
+    results.json, results.md and report.html."""
     out = Path(out)
     base = config or load_config()
     generations = generations or base.run.generations
@@ -254,8 +211,19 @@ def reproduce(
         executor=executor,
         report=report,
     )
-    report(f"scoring every population's best on {trials} fresh trials")
-    scored = {name: [score_best(d, trials) for d in dirs] for name, dirs in runs.items()}
+    every = [d for dirs in runs.values() for d in dirs]
+    workers = workers or os.cpu_count() or 1
+    processes = f"{workers} process{'es' if workers > 1 else ''}"
+    report(f"scoring {len(every)} bests on {trials} fresh trials in {processes}")
+
+    def scored_one(done: int, directory: Path, score: dict[str, object]) -> None:
+        held = score["holds_down_to"]
+        holds = "holds nowhere" if held is None else f"holds down to {held:g}"
+        name = directory.relative_to(out).as_posix()
+        report(f"scored {name} ({done} of {len(every)}): mean E {score['mean']:.1f}, {holds}")
+
+    scores = iter(score_bests(every, trials, workers=workers, report=scored_one))
+    scored = {name: [next(scores) for _ in dirs] for name, dirs in runs.items()}
     # The yardstick under the run's trial length and E.
     steps, fitness = base.trials.steps, base.fitness
     best = best_attainable_scores(oracle_trials, steps=steps, seed=SCORE_SEED, fitness=fitness)

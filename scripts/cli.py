@@ -197,7 +197,13 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise ValueError("--address needs --executor ray")
     config = load_config(args.config, parse_overrides(args.set))
     options = _given(
-        args, "populations", "generations", "trials", "ablation_generations", "ablation_populations"
+        args,
+        "populations",
+        "generations",
+        "trials",
+        "ablation_generations",
+        "ablation_populations",
+        "workers",
     )
     if args.ablations is not None:
         options["ablations"] = select(args.ablations)
@@ -805,7 +811,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         help="populations an ablation (default: --populations)",
     )
-    repro.add_argument("--workers", type=_non_negative, help="as for evolve")
+    repro.add_argument(
+        "--workers",
+        type=_non_negative,
+        help="evaluation processes as for evolve, and the processes that score the bests "
+        "(default 0: one per CPU)",
+    )
     repro.add_argument(
         "--executor",
         choices=("local", "ray"),

@@ -43,6 +43,17 @@ def _follow_parent(parent: int) -> None:
         os._exit(1)
 
 
+def process_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """A pool of ``workers`` processes, started by spawn: they start clean, without this
+    process's MuJoCo threads, and are its own children, so that they follow it if it is killed."""
+    return concurrent.futures.ProcessPoolExecutor(
+        workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_follow_parent,
+        initargs=(os.getpid(),),
+    )
+
+
 # A worker process keeps its worlds, one per batch size and world, from call to call.
 _WORLDS: dict[tuple[int, WorldParams], SimBackend] = {}
 
@@ -147,14 +158,7 @@ class LocalExecutor:
                 max_accept=max_accept,
             )
         if self._pool is None:
-            # spawn: the workers start clean, without this process's MuJoCo threads, and are
-            # its own children, so that they can follow it if it is killed.
-            self._pool = concurrent.futures.ProcessPoolExecutor(
-                self.workers,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_follow_parent,
-                initargs=(os.getpid(),),
-            )
+            self._pool = process_pool(self.workers)
         bounds = np.linspace(0, len(genotypes), self.workers + 1).round().astype(int)
         futures = [
             self._pool.submit(

@@ -2,7 +2,7 @@
 spreads, how far each best holds over wall heights, the tests of each ablation against its
 experiment, and the search for a C2.
 
-Each population's best has been scored (``reproduce.score_best``) on the same fresh trials; these
+Each population's best has been scored (``best_score.score_best``) on the same fresh trials; these
 functions only count.
 """
 
