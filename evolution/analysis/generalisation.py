@@ -31,13 +31,18 @@ def generalisation(
     params: NetworkParams | None = None,
     heights: tuple[float, ...] = HEIGHTS,
     world: WorldParams | None = None,
+    *,
+    nthread: int = 0,
 ) -> list[dict[str, float]]:
     """``{wall_height, worst, mean}`` at each height: the (1, T) ``draws``' starts and noise at
-    every height (in a world of ``world``'s parameters: the defaults when None)."""
+    every height (in a world of ``world``'s parameters: the defaults when None; ``nthread`` as
+    for ``run_variants``)."""
     at_heights = tile(draws, len(heights))
     walls = np.repeat(np.asarray(heights, dtype=np.float64)[:, None], draws.shape[1], axis=1)
     at_heights = TrialDraws(at_heights.poses, walls, at_heights.seeds)
-    scores: list[Score] = run_variants([variant] * len(heights), at_heights, task, params, world)
+    scores: list[Score] = run_variants(
+        [variant] * len(heights), at_heights, task, params, world, nthread=nthread
+    )
     return [{"wall_height": float(h), **s.to_dict()} for h, s in zip(heights, scores, strict=True)]
 
 

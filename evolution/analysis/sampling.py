@@ -81,13 +81,17 @@ def sampling(
     task: Task,
     params: NetworkParams | None = None,
     curve: list[dict[str, float]] | None = None,
+    *,
+    nthread: int = 0,
 ) -> dict[str, object]:
     """A controller's eyes and their geometry, what they read at the centre and its E over
     every wall height (``HEIGHTS``) under the paper's 4 x 4 sampling (``curve``, where it has
-    been scored already) and under 8 x 8, on the same (1, T) ``draws``."""
+    been scored already) and under 8 x 8, on the same (1, T) ``draws`` (``nthread`` as for
+    ``run_variants``)."""
     fine = dataclasses.replace(task.world, supersample=FINE_SUPERSAMPLE)
-    coarse_curve = curve if curve is not None else generalisation(variant, draws, task, params)
-    fine_curve = generalisation(variant, draws, task, params, world=fine)
+    if curve is None:
+        curve = generalisation(variant, draws, task, params, nthread=nthread)
+    fine_curve = generalisation(variant, draws, task, params, world=fine, nthread=nthread)
     eyes = variant.eyes
     return {
         "mount_deg": math.degrees(eyes.mount),
@@ -98,9 +102,9 @@ def sampling(
         "wall_extent_deg": [list(wall_extent(h)) for h in TABLE_HEIGHTS],
         "centre": centre_readings(eyes, TABLE_HEIGHTS),
         "fine_centre": centre_readings(eyes, TABLE_HEIGHTS, FINE_SUPERSAMPLE),
-        "curve": coarse_curve,
+        "curve": curve,
         "fine_curve": fine_curve,
-        "holds_down_to": holds_down_to(coarse_curve),
+        "holds_down_to": holds_down_to(curve),
         "fine_holds_down_to": holds_down_to(fine_curve),
     }
 

@@ -71,11 +71,14 @@ def run_variants(
     task: Task,
     params: NetworkParams | None = None,
     world: WorldParams | None = None,
+    *,
+    nthread: int = 0,
 ) -> list[Score]:
     """Each variant's scores on its row of ``draws`` (K, T), all K x T robots as one batch (in
-    a world of ``world``'s parameters: the task's when None)."""
+    a world of ``world``'s parameters: the task's when None) stepped by ``nthread`` threads
+    (0: all CPUs; the scores do not depend on it)."""
     k, trials = draws.shape
-    scores = _trace(variants, draws, task, params, world).score.reshape(k, trials)
+    scores = _trace(variants, draws, task, params, world, nthread).score.reshape(k, trials)
     return [Score(row) for row in scores]
 
 
@@ -85,6 +88,7 @@ def _trace(
     task: Task,
     params: NetworkParams | None,
     world: WorldParams | None = None,
+    nthread: int = 0,
 ) -> TrialTrace:
     """The trace of every variant's trials, variant k on row k of ``draws`` (K, T), one batch."""
     k, trials = draws.shape
@@ -98,7 +102,7 @@ def _trace(
         trials=trials,
         silenced=np.stack([v.silenced for v in variants]),
     )
-    with SimBackend(k * trials, config=world or task.world) as robots:
+    with SimBackend(k * trials, config=world or task.world, nthread=nthread) as robots:
         return run_trial(robots, controller, task, draws, activity=False)
 
 
