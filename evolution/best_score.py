@@ -49,8 +49,10 @@ SCORE_SEED = 1993
 SCORE_FILE = "score.json"
 #: Raise when what a score holds changes its form, so that kept scores are made again.
 SCORE_FORMAT = 1
-#: The packages a score is measured by: a change to any of their sources makes it again.
+#: The packages a score is measured by: a change to any of their sources makes it again, but
+#: for the sources that only present the scores (a reproduction's table, figures and report).
 MEASURED_BY = ("evolution", "hal", "model", "files")
+PRESENTING = ("evolution/results/", "evolution/report.py", "evolution/figures.py")
 
 
 def measure(directory: Path, trials: int, *, nthread: int = 0) -> dict[str, object]:
@@ -82,14 +84,16 @@ def measure(directory: Path, trials: int, *, nthread: int = 0) -> dict[str, obje
 
 @functools.cache
 def code_fingerprint() -> dict[str, str]:
-    """What the code a score is measured by is: a digest of the sources of ``MEASURED_BY``,
-    and the versions of MuJoCo and NumPy."""
+    """What the code a score is measured by is: a digest of the sources of ``MEASURED_BY``
+    (but ``PRESENTING``), and the versions of MuJoCo and NumPy."""
     digest = hashlib.sha256()
     for name in MEASURED_BY:
         for folder in importlib.import_module(f"sagabot.{name}").__path__:
             for source in sorted(Path(folder).rglob("*.py")):
-                digest.update(f"{name}/{source.relative_to(folder).as_posix()}\0".encode())
-                digest.update(source.read_bytes())
+                path = f"{name}/{source.relative_to(folder).as_posix()}"
+                if not path.startswith(PRESENTING):
+                    digest.update(f"{path}\0".encode())
+                    digest.update(source.read_bytes())
     return {
         "sources_sha256": digest.hexdigest(),
         "mujoco": mujoco.__version__,

@@ -132,3 +132,18 @@ def test_scoring_refuses_a_worker_count_below_one_or_a_run_twice(runs):
         score_bests(runs, 3, workers=0)
     with pytest.raises(ValueError, match="more than once"):
         score_bests([runs[0], runs[0]], 3)
+
+
+def test_the_code_a_score_is_made_by_is_its_sources_not_their_presentation(tmp_path, monkeypatch):
+    import sagabot.evolution
+
+    fingerprint = best_score.code_fingerprint.__wrapped__
+    source = tmp_path / "evolution"
+    shutil.copytree(sagabot.evolution.__path__[0], source)
+    monkeypatch.setattr(sagabot.evolution, "__path__", [str(source)])
+    before = fingerprint()
+    (source / "results" / "text.py").write_text("# the table set out otherwise\n")
+    assert fingerprint() == before
+    generalisation = source / "analysis" / "generalisation.py"
+    generalisation.write_text(generalisation.read_text() + "\n# another height\n")
+    assert fingerprint() != before
