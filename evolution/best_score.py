@@ -50,9 +50,15 @@ SCORE_FILE = "score.json"
 #: Raise when what a score holds changes its form, so that kept scores are made again.
 SCORE_FORMAT = 1
 #: The packages a score is measured by: a change to any of their sources makes it again, but
-#: for the sources that only present the scores (a reproduction's table, figures and report).
+#: for the sources that only run a reproduction and set its scores out (its table, figures and
+#: report).
 MEASURED_BY = ("evolution", "hal", "model", "files")
-PRESENTING = ("evolution/results/", "evolution/report.py", "evolution/figures.py")
+NOT_MEASURING = (
+    "evolution/reproduce.py",
+    "evolution/results/",
+    "evolution/report.py",
+    "evolution/figures.py",
+)
 
 
 def measure(directory: Path, trials: int, *, nthread: int = 0) -> dict[str, object]:
@@ -85,13 +91,13 @@ def measure(directory: Path, trials: int, *, nthread: int = 0) -> dict[str, obje
 @functools.cache
 def code_fingerprint() -> dict[str, str]:
     """What the code a score is measured by is: a digest of the sources of ``MEASURED_BY``
-    (but ``PRESENTING``), and the versions of MuJoCo and NumPy."""
+    (but ``NOT_MEASURING``), and the versions of MuJoCo and NumPy."""
     digest = hashlib.sha256()
     for name in MEASURED_BY:
         for folder in importlib.import_module(f"sagabot.{name}").__path__:
             for source in sorted(Path(folder).rglob("*.py")):
                 path = f"{name}/{source.relative_to(folder).as_posix()}"
-                if not path.startswith(PRESENTING):
+                if not path.startswith(NOT_MEASURING):
                     digest.update(f"{path}\0".encode())
                     digest.update(source.read_bytes())
     return {

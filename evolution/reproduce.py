@@ -17,6 +17,7 @@ import dataclasses
 import json
 import os
 import shutil
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -215,12 +216,14 @@ def reproduce(
     workers = workers or os.cpu_count() or 1
     processes = f"{workers} process{'es' if workers > 1 else ''}"
     report(f"scoring {len(every)} bests on {trials} fresh trials in {processes}")
+    start = time.monotonic()
 
     def scored_one(done: int, directory: Path, score: dict[str, object]) -> None:
-        held = score["holds_down_to"]
-        holds = "holds nowhere" if held is None else f"holds down to {held:g}"
         name = directory.relative_to(out).as_posix()
-        report(f"scored {name} ({done} of {len(every)}): mean E {score['mean']:.1f}, {holds}")
+        elapsed = f"{time.monotonic() - start:.0f} s"
+        report(
+            f"scored {name} ({done} of {len(every)}, {elapsed}): mean E at 15 {score['mean']:.1f}"
+        )
 
     scores = iter(score_bests(every, trials, workers=workers, report=scored_one))
     scored = {name: [next(scores) for _ in dirs] for name, dirs in runs.items()}

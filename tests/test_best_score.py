@@ -143,6 +143,7 @@ def test_the_code_a_score_is_made_by_is_its_sources_not_their_presentation(tmp_p
     monkeypatch.setattr(sagabot.evolution, "__path__", [str(source)])
     before = fingerprint()
     (source / "results" / "text.py").write_text("# the table set out otherwise\n")
+    (source / "reproduce.py").write_text("# the reproduction run otherwise\n")
     assert fingerprint() == before
     generalisation = source / "analysis" / "generalisation.py"
     generalisation.write_text(generalisation.read_text() + "\n# another height\n")

@@ -2,6 +2,7 @@
 the paper's table written."""
 
 import json
+import re
 import shlex
 
 import pytest
@@ -23,7 +24,7 @@ def test_a_reproduction_writes_the_table_and_each_population_is_a_run(tmp_path, 
     printed = capsys.readouterr().out
     assert "fixed: " in printed and "varying: " in printed
     assert "scoring 4 bests on 3 fresh trials in 1 process\n" in printed
-    assert "scored varying/p1 (4 of 4): mean E " in printed
+    assert re.search(r"scored varying/p1 \(4 of 4, \d+ s\): mean E at 15 \d+\.\d\n", printed)
     results = json.loads((tmp_path / "results.json").read_text())
     assert set(results["runs"]) == set(EXPERIMENTS) == {"fixed", "varying"}
     for name, height in (("fixed", 15.0), ("varying", None)):
