@@ -140,7 +140,6 @@ def score_best(
     """A run's best on ``trials`` fresh trials: the kept score where it still holds, else
     measured (``nthread`` as for ``measure``) and kept; with what the run's history says."""
     directory = Path(directory)
-    best = json.loads((directory / "best.json").read_text())
     score = kept_score(directory, trials)
     if score is None:
         made_from = _made_from(directory, trials)
@@ -152,6 +151,12 @@ def score_best(
             )
         kept = {"made_from": made_from, "score": score}
         write_text(directory / SCORE_FILE, json.dumps(kept, indent=1) + "\n")
+    return _with_history(directory, score)
+
+
+def _with_history(directory: Path, score: dict[str, object]) -> dict[str, object]:
+    """``score`` with what the run's history says of its best."""
+    best = json.loads((directory / "best.json").read_text())
     saved = load_controller(directory)
     return {
         "run": str(directory),
@@ -203,10 +208,11 @@ def _scores(
 ) -> Iterator[tuple[Path, dict[str, object] | Exception]]:
     """(directory, score or the exception it raised) of each best, kept scores first, the
     rest here or in ``workers`` processes (each stepping its simulators on one thread)."""
-    todo = [d for d in directories if kept_score(d, trials) is None]
-    for directory in directories:
-        if directory not in todo:
-            yield directory, score_best(directory, trials)
+    kept = {d: kept_score(d, trials) for d in directories}
+    todo = [d for d, score in kept.items() if score is None]
+    for directory, score in kept.items():
+        if score is not None:
+            yield directory, _with_history(directory, score)
     if workers == 1 or len(todo) < 2:
         for directory in todo:
             try:
